@@ -67,7 +67,8 @@ class DomainMesh:
     def boundary_area(self, name: str) -> float:
         """Area of one boundary group (units of ``a²``)."""
         p = self.points[self.boundaries[name]]
-        return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+        cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        return float(0.5 * np.linalg.norm(cross, axis=1).sum())
 
     def to_skfem(self):
         """Return a ``skfem.MeshTet`` with boundary facet sets named like the groups.
@@ -94,8 +95,10 @@ class DomainMesh:
 
     def save(self, path) -> None:
         """Write the mesh to a ``.npz`` file (atomically)."""
+        import contextlib
         import json
         import os
+        import tempfile
 
         arrays = {"points": self.points, "tets": self.tets}
         for k, v in self.boundaries.items():
@@ -103,9 +106,18 @@ class DomainMesh:
         if self.periodic is not None:
             arrays["periodic"] = self.periodic
         meta = {"period": self.period, "params": self.params}
-        tmp = f"{path}.tmp.npz"
-        np.savez_compressed(tmp, meta=np.array(json.dumps(meta, default=str)), **arrays)
-        os.replace(tmp, path)
+        path = os.fspath(path)
+        # A unique temporary name in the same directory: concurrent writers of
+        # the same file never clobber each other's partial output.
+        fd, tmp = tempfile.mkstemp(suffix=".tmp.npz", dir=os.path.dirname(path) or ".")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(fh, meta=np.array(json.dumps(meta, default=str)), **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.remove(tmp)
+            raise
 
     @classmethod
     def load(cls, path) -> DomainMesh:

@@ -1,0 +1,116 @@
+"""PNG figures of flows and runs (matplotlib, no screen needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _draw_outline(ax, params: dict) -> None:
+    from .geometry.outline import device_outline
+
+    for line in device_outline(params):
+        ax.plot(line[:, 0], line[:, 1], color="k", lw=1.0)
+
+
+def flow_figure(path: str | Path, flow, params: dict, z: float = 0.0, n: int = 240) -> Path:
+    """Speed and streamlines of a device flow in the plane ``z`` (the paper's flow panel).
+
+    Parameters
+    ----------
+    path : path of the PNG to write
+    flow : object with ``evaluate(points (m, 3)) -> (values (m, 3), inside (m,))``
+    params : the mesh parameters (for the outline and the plot box)
+    z : height of the plane (units of ``a``)
+    n : grid points along x
+    """
+    plt = _pyplot()
+    pts_all = np.asarray(flow.mesh_points) if hasattr(flow, "mesh_points") else None
+    if pts_all is not None:
+        lo, hi = pts_all.min(axis=0), pts_all.max(axis=0)
+    else:
+        lo = np.array([-params.get("inlet_length", 8.0), -params.get("duct_width", 8.0), 0])
+        hi = -lo
+    nx = n
+    ny = max(int(n * (hi[1] - lo[1]) / (hi[0] - lo[0])), 20)
+    xs = np.linspace(lo[0], hi[0], nx)
+    ys = np.linspace(lo[1], hi[1], ny)
+    X, Y = np.meshgrid(xs, ys)
+    pts = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, z)])
+    vals, inside = flow.evaluate(pts)
+    U = np.where(inside, vals[:, 0], np.nan).reshape(X.shape)
+    V = np.where(inside, vals[:, 1], np.nan).reshape(X.shape)
+    speed = np.hypot(U, V)
+    fig, ax = plt.subplots(figsize=(10, 10 * (hi[1] - lo[1]) / (hi[0] - lo[0]) + 1.2))
+    im = ax.pcolormesh(X, Y, np.ma.masked_invalid(speed), shading="auto", cmap="viridis")
+    ax.streamplot(xs, ys, np.nan_to_num(U), np.nan_to_num(V), color="w", density=1.4,
+                  linewidth=0.6, arrowsize=0.6)
+    _draw_outline(ax, params)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x / a")
+    ax.set_ylabel("y / a")
+    ax.set_title(f"undisturbed flow, plane z = {z:g}: speed |u|/U and streamlines")
+    fig.colorbar(im, ax=ax, label="|u| / U", shrink=0.8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return Path(path)
+
+
+def series_figures(directory: str | Path, series: dict, Ca: float | None = None) -> list[Path]:
+    """Time-series figures of a run: deformation, area change and maximum tension.
+
+    Writes ``deformation.png`` (Taylor D and inclination, shear scenes) or
+    ``area_tension.png`` ((A/A0 − 1)/Ca and τ_max/Gs against t).
+    """
+    plt = _pyplot()
+    directory = Path(directory)
+    out = []
+    t = series["t"]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    if "taylor_D" in series:
+        axes[0].plot(t, series["taylor_D"])
+        axes[0].set_ylabel("Taylor deformation D")
+    area = series["area"] / series["area"][0] - 1.0
+    axes[1].plot(t, area / Ca if Ca else area)
+    axes[1].set_ylabel("(A/A0 − 1)/Ca" if Ca else "A/A0 − 1")
+    axes[2].plot(t, series["max_tension"])
+    axes[2].set_ylabel("τ_max / Gs")
+    for ax in axes:
+        ax.set_xlabel("t")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    p = directory / "series.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    out.append(p)
+    return out
+
+
+def compare_deformation(path: str | Path, results: list) -> Path:
+    """Taylor deformation against time for several runs (the demo's figure)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for res in results:
+        Ca = res.summary["Ca"]
+        ax.plot(res.series["t"], res.series["taylor_D"], label=f"Ca = {Ca:g}")
+        ax.axhline(25 / 12 * Ca, ls=":", color=ax.lines[-1].get_color(), lw=0.8)
+    ax.set_xlabel("t γ̇")
+    ax.set_ylabel("Taylor deformation D")
+    ax.set_title("capsules in simple shear (dotted: D = 25 Ca / 12)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,340 @@
+"""Capsule in unbounded simple shear: ``u_inf = (y, 0, 0)``; no mesh at all.
+
+Units: lengths ``a``, time ``1/gamma_dot`` (shear rate 1), ``Ca = mu gamma_dot a / Gs``
+(our ``Gs`` convention; Ramanujan & Pozrikidis 1998 use ``Ca_E = Ca / 3``).
+Membrane node velocity (equal viscosities inside and outside):
+
+    dX/dt = u_inf(X) + (1/Ca) SL[f](X),     f = Membrane.load(surface)  [Gs/a].
+
+The state integrated in time is the set of degree-``p`` spherical-harmonic
+coefficients of the node positions: advancing coefficients (the analysis of
+the nodal velocity) is exactly nodal advection followed by a projection on
+degree ``p``, which is the de-aliasing filter of Zhao et al. (2010) applied
+every stage; it keeps the highest modes from accumulating aliasing errors.
+
+Diagnostics (sampled every ``sample_dt``): centroid, area, volume,
+``max_tension`` (``max(tau1, tau2)/Gs``), Taylor deformation ``D = (L - B)/(L + B)``
+and inclination of the long axis to ``x`` (degrees), ``L, B`` the semi-axes in
+the shear plane of the ellipsoid with the same second moments of volume:
+``a_i = sqrt(5 lambda_i / V)`` with ``lambda_i`` the eigenvalues of the x–y
+block of ``int r r dV`` (exact for an ellipsoid).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from capsort.geometry.surface import CapsuleSurface, SphericalGrid, oblate, sphere
+from capsort.membrane import Membrane
+from capsort.solvers.single_layer import SingleLayer
+from capsort.stepping import NumericalTrouble, StepInfo, integrate
+
+__all__ = ["ShearResult", "run_shear", "taylor_deformation", "ShearProblem"]
+
+log = logging.getLogger(__name__)
+
+SERIES = ("t", "centroid", "area", "volume", "max_tension", "taylor_D", "inclination")
+
+
+def taylor_deformation(surface: CapsuleSurface) -> tuple[float, float]:
+    """Taylor deformation ``D`` and inclination (degrees) in the x–y shear plane.
+
+    Parameters
+    ----------
+    surface : CapsuleSurface
+
+    Returns
+    -------
+    D : float
+        ``(L - B)/(L + B)`` from the equivalent ellipsoid's in-plane semi-axes.
+    inclination : float
+        Angle of the long axis to ``+x`` in degrees, in ``(-90, 90]``.
+    """
+    I = surface.inertia_tensor()
+    S = 0.5 * np.trace(I) * np.eye(3) - I  # second moment int r r dV
+    lam, vec = np.linalg.eigh(S[:2, :2])
+    V = surface.volume()
+    B, L = np.sqrt(5.0 * np.maximum(lam, 0.0) / V)
+    ex, ey = vec[:, 1]
+    ang = np.degrees(np.arctan2(ey, ex))
+    if ang <= -90.0:
+        ang += 180.0
+    elif ang > 90.0:
+        ang -= 180.0
+    return float((L - B) / (L + B)), float(ang)
+
+
+@dataclass
+class ShearResult:
+    """Time series and final state of a shear run (see module docstring for units)."""
+
+    Ca: float
+    p: int
+    t: np.ndarray
+    centroid: np.ndarray
+    area: np.ndarray
+    volume: np.ndarray
+    max_tension: np.ndarray
+    taylor_D: np.ndarray
+    inclination: np.ndarray
+    surface: CapsuleSurface
+    steps: int
+    n_rhs: int
+    rejected: int
+    wall_time_s: float
+    status: str = "done"
+    volume_corrections: list[float] = field(default_factory=list)
+
+    @property
+    def volume_drift(self) -> float:
+        """``max |V/V0 - 1|`` over the run."""
+        return float(np.max(np.abs(self.volume / self.volume[0] - 1.0)))
+
+    @property
+    def area_change(self) -> float:
+        """``max A/A0 - 1`` over the run."""
+        return float(np.max(self.area / self.area[0] - 1.0))
+
+    @property
+    def steady_D(self) -> float:
+        """Mean of ``D`` over the last shear time sampled (the steady value)."""
+        sel = self.t >= self.t[-1] - 1.0
+        return float(np.mean(self.taylor_D[sel]))
+
+    def summary(self) -> dict:
+        """Scalars for ``summary.json``."""
+        return dict(status=self.status, steps=self.steps, wall_time_s=self.wall_time_s,
+                    t_end=float(self.t[-1]), taylor_D=float(self.taylor_D[-1]),
+                    inclination_deg=float(self.inclination[-1]),
+                    max_tension=float(np.max(self.max_tension)),
+                    max_area_change=self.area_change, volume_drift=self.volume_drift)
+
+
+class ShearProblem:
+    """Right-hand side and diagnostics of one capsule in simple shear.
+
+    Parameters
+    ----------
+    reference : CapsuleSurface
+        Stress-free shape; also the initial shape.
+    Ca : float
+        Capillary number ``mu gamma_dot a / Gs``.
+    membrane_kw : dict
+        Passed to :class:`capsort.membrane.Membrane`.
+    nthreads : int
+    rot_theta, rot_phi : int, optional
+        Rotated rule of the singular quadrature (see :class:`SingleLayer`).
+    """
+
+    def __init__(self, reference: CapsuleSurface, Ca: float, membrane_kw: dict | None = None,
+                 nthreads: int = 1, rot_theta: int | None = None, rot_phi: int | None = None):
+        self.p = reference.p
+        self.Ca = float(Ca)
+        self.nthreads = nthreads
+        self.grid = SphericalGrid(self.p)
+        self.membrane = Membrane(reference, nthreads=nthreads, **(membrane_kw or {}))
+        self.sl = SingleLayer(self.p, nthreads=nthreads, rot_theta=rot_theta, rot_phi=rot_phi)
+
+    def surface(self, coeffs: np.ndarray) -> CapsuleSurface:
+        return CapsuleSurface(coeffs, self.p, self.nthreads)
+
+    def velocity(self, surf: CapsuleSurface) -> np.ndarray:
+        """Node velocity ``u_inf + SL[f]/Ca``, shape (3, ntheta, nphi)."""
+        f = self.membrane.load(surf)
+        u = self.sl.on_surface(surf, f) / self.Ca
+        u[0] += surf.grid[1]  # u_inf = (y, 0, 0)
+        return u
+
+    def rhs(self, t: float, coeffs: np.ndarray) -> np.ndarray:
+        """Time derivative of the position coefficients (projection of the velocity)."""
+        return self.grid.analysis(self.velocity(self.surface(coeffs)), self.nthreads)
+
+    def dx_min(self, surf: CapsuleSurface) -> float:
+        """Smallest distance between neighbouring nodes (along theta and phi)."""
+        X = surf.grid
+        d_phi = np.linalg.norm(np.roll(X, -1, axis=2) - X, axis=0).min()
+        d_th = np.linalg.norm(X[:, 1:] - X[:, :-1], axis=0).min()
+        return float(min(d_phi, d_th))
+
+    def correct_volume(self, coeffs: np.ndarray, V0: float) -> tuple[np.ndarray, float]:
+        """Uniform normal displacement ``delta = (V0 - V)/A`` restoring the volume V0.
+
+        First-order exact (``dV = A delta``); returns the new coefficients and ``delta``.
+        """
+        s = self.surface(coeffs)
+        delta = (V0 - s.volume()) / s.area()
+        X = s.grid + delta * s.normal
+        return self.grid.analysis(X, self.nthreads), float(delta)
+
+
+def _reference_shape(shape: str | CapsuleSurface, p: int, aspect_ratio: float,
+                     axis) -> CapsuleSurface:
+    if isinstance(shape, CapsuleSurface):
+        return shape
+    if shape == "sphere":
+        return sphere(p)
+    if shape == "oblate":
+        return oblate(p, aspect_ratio=aspect_ratio, axis=axis)
+    raise ValueError(f"shape must be 'sphere', 'oblate' or a CapsuleSurface, got {shape!r}")
+
+
+def run_shear(
+    Ca: float,
+    p: int = 16,
+    law: str = "neo_hookean",
+    Cb: float = 0.0,
+    t_end: float = 10.0,
+    shape: str | CapsuleSurface = "sphere",
+    *,
+    aspect_ratio: float = 1.0 / 1.2,
+    axis=(0.0, 1.0, 0.0),
+    skalak_C: float = 1.0,
+    prestress: float = 0.0,
+    method: str = "bs23",
+    rtol: float = 1e-4,
+    dt: float | None = None,
+    dt_max: float = 0.1,
+    dt_factor: float | None = None,
+    volume_correction: bool = False,
+    sample_dt: float = 0.05,
+    steady_tol: float | None = None,
+    max_area_change: float = 5.0,
+    nthreads: int = 1,
+    progress: Callable[[float, float, StepInfo], None] | None = None,
+) -> ShearResult:
+    """Run a capsule in simple shear ``u_inf = (y, 0, 0)`` and record its deformation.
+
+    Parameters
+    ----------
+    Ca : float
+        Capillary number ``mu gamma_dot a / Gs`` (our convention, ``Ca_E = Ca/3``).
+    p : int
+        Spherical-harmonic degree.
+    law, Cb, skalak_C, prestress
+        Membrane (:class:`capsort.membrane.Membrane`).
+    t_end : float
+        Final time in shear times ``1/gamma_dot``.
+    shape : {"sphere", "oblate"} or CapsuleSurface
+        Reference (= initial) shape; oblate uses ``aspect_ratio`` and ``axis``.
+    method, rtol, dt, dt_max
+        Time integration (:func:`capsort.stepping.integrate`); default the
+        Bogacki–Shampine pair with error control (``rtol`` relative to the
+        largest coefficient), which finds the membrane's explicit stability
+        limit by itself.
+    dt_factor : float, optional
+        If given, also cap ``dt <= dt_factor * Ca * dx_min`` (explicit stability rule).
+        Required for the fixed-step methods ``rk3``/``rk4`` unless ``dt`` is given.
+    volume_correction : bool
+        After every step, move all nodes by the uniform normal displacement that
+        restores the initial volume (logged in ``volume_corrections``).  Off by
+        default: the spectral single layer conserves volume to ~1e-6 over 10
+        shear times (see ``tests/test_shear.py``), so the correction would only
+        mask errors; switch it on for very long runs.
+    sample_dt : float
+        Interval of the recorded time series.
+    steady_tol : float, optional
+        Stop early once ``D`` changed by less than this over the last shear time
+        (after ``t >= 2``).
+    max_area_change : float
+        ``A/A0 - 1`` above this raises :class:`NumericalTrouble` (runaway).
+    nthreads : int
+    progress : callable ``(t, t_end, info)``, optional
+        Called after every accepted step.
+
+    Returns
+    -------
+    ShearResult
+        Also returned (with ``status = "failed: ..."``) up to the last good state
+        if the integration breaks down; the exception is then re-raised with the
+        partial result attached as ``exc.result``.
+    """
+    t_wall = time.perf_counter()
+    ref = _reference_shape(shape, p, aspect_ratio, axis)
+    prob = ShearProblem(ref, Ca, dict(law=law, Cb=Cb, skalak_C=skalak_C, prestress=prestress),
+                        nthreads=nthreads)
+    A0, V0 = ref.area(), ref.volume()
+    series: dict[str, list] = {k: [] for k in SERIES}
+    corrections: list[float] = []
+    next_sample = [0.0]
+
+    def record(t, surf):
+        D, inc = taylor_deformation(surf)
+        series["t"].append(t)
+        series["centroid"].append(surf.centroid())
+        series["area"].append(surf.area())
+        series["volume"].append(surf.volume())
+        series["max_tension"].append(prob.membrane.max_tension(surf))
+        series["taylor_D"].append(D)
+        series["inclination"].append(inc)
+
+    record(0.0, ref)
+    next_sample[0] = sample_dt
+
+    def sampler(t, y, info):
+        if t >= next_sample[0] - 1e-9 or t >= t_end - 1e-9:
+            record(t, prob.surface(y))
+            next_sample[0] = t + sample_dt
+            if steady_tol is not None and t >= 2.0:
+                ts = np.asarray(series["t"])
+                Ds = np.asarray(series["taylor_D"])
+                win = Ds[ts >= t - 1.0]
+                if win.max() - win.min() < steady_tol:
+                    return True
+        if progress is not None:
+            progress(t, t_end, info)
+        return None
+
+    def check(t, y):
+        surf = prob.surface(y)
+        rel = surf.area() / A0 - 1.0
+        if not np.isfinite(rel) or rel > max_area_change:
+            raise NumericalTrouble(f"area runaway (A/A0 - 1 = {rel:.3g})", t, y)
+
+    def post(t, y):
+        y, delta = prob.correct_volume(y, V0)
+        corrections.append(delta)
+        log.debug("volume correction at t=%.4g: delta = %.3e", t, delta)
+        return y
+
+    dt_rule = None
+    if dt_factor is not None:
+        def dt_rule(t, y):
+            return dt_factor * Ca * prob.dx_min(prob.surface(y))
+
+    status = "done"
+    trouble = None
+    res = None
+    try:
+        res = integrate(prob.rhs, ref.coeffs, 0.0, t_end, method=method, dt=dt,
+                        dt_rule=dt_rule, dt_max=dt_max, rtol=rtol, atol=1e-12,
+                        post_step=post if volume_correction else None, check=check,
+                        callbacks=[sampler])
+        final = prob.surface(res.state)
+        if res.stopped_by_callback:
+            status = "steady"
+    except NumericalTrouble as exc:
+        trouble = exc
+        status = f"failed: {exc.reason}"
+        final = prob.surface(exc.state)
+    out = ShearResult(
+        Ca=float(Ca), p=p,
+        **{k: np.asarray(v) for k, v in series.items()},
+        surface=final,
+        steps=res.steps if res else len(series["t"]),
+        n_rhs=res.n_rhs if res else 0,
+        rejected=res.rejected if res else 0,
+        wall_time_s=time.perf_counter() - t_wall, status=status,
+        volume_corrections=corrections,
+    )
+    if volume_correction and corrections:
+        log.info("volume correction: %d steps, max |delta| = %.3e", len(corrections),
+                 max(abs(c) for c in corrections))
+    if trouble is not None:
+        trouble.result = out
+        raise trouble
+    return out

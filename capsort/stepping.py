@@ -1,0 +1,264 @@
+"""Explicit Runge–Kutta time integration of ``dy/dt = rhs(t, y)`` for capsule nodes.
+
+Generic: the state ``y`` is any numpy array (node positions, spherical-harmonic
+coefficients, several capsules stacked); scenes supply ``rhs`` and hooks.
+
+Schemes (``method``):
+
+* ``"bs23"`` (default) — Bogacki–Shampine 3(2) embedded pair, FSAL (3 new
+  right-hand sides per accepted step), step size from the embedded error
+  estimate.  The membrane problem is stiff (the relaxation rate of a degree-l
+  membrane mode grows like ``l / Ca``), so the explicit stability limit, not
+  accuracy, usually sets ``dt``; the error controller finds that limit by
+  itself (an unstable step produces a large error estimate and is rejected),
+  and a user ``dt_rule`` (e.g. ``C * Ca * dx_min``) can cap it.
+* ``"rk3"`` (Shu–Osher SSP-RK3), ``"rk4"`` (classical) — fixed step ``dt`` or
+  ``dt_rule(t, y)``.
+
+Hooks:
+
+* ``post_step(t, y) -> y`` — applied to every accepted state (e.g. the volume
+  correction of :mod:`capsort.shear`); it must be small and is logged by the
+  scene.
+* ``check(t, y)`` — raise :class:`NumericalTrouble` for a physically runaway
+  state (e.g. area blow-up); non-finite states are detected here as well.
+* ``callbacks`` — ``cb(t, y, info)`` after every accepted step (diagnostics,
+  progress, output); returning ``True`` stops the integration.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["NumericalTrouble", "StepInfo", "IntegrationResult", "integrate"]
+
+log = logging.getLogger(__name__)
+
+
+class NumericalTrouble(RuntimeError):
+    """The integration broke down; carries the last good state.
+
+    Attributes
+    ----------
+    t : float
+        Time of the last good state.
+    state : ndarray
+        Last good state (a copy).
+    reason : str
+    """
+
+    def __init__(self, reason: str, t: float, state: np.ndarray):
+        super().__init__(f"numerical trouble at t = {t:.6g}: {reason}")
+        self.reason = reason
+        self.t = float(t)
+        self.state = None if state is None else np.array(state, copy=True)
+
+
+@dataclass
+class StepInfo:
+    """What a callback learns about the step just accepted."""
+
+    step: int
+    dt: float
+    n_rhs: int
+    rejected: int
+    error: float | None = None
+
+
+@dataclass
+class IntegrationResult:
+    """Outcome of :func:`integrate`."""
+
+    t: float
+    state: np.ndarray
+    steps: int
+    rejected: int
+    n_rhs: int
+    stopped_by_callback: bool = False
+    dt_history: list[float] = field(default_factory=list)
+
+
+# Butcher tableaux -----------------------------------------------------------
+_RK4 = (
+    [[], [0.5], [0.0, 0.5], [0.0, 0.0, 1.0]],
+    [1 / 6, 1 / 3, 1 / 3, 1 / 6],
+    [0.0, 0.5, 0.5, 1.0],
+)
+
+
+def _rk4_step(rhs, t, y, dt, k1=None):
+    A, b, c = _RK4
+    ks = [rhs(t, y) if k1 is None else k1]
+    for i in range(1, 4):
+        yi = y + dt * sum(a * k for a, k in zip(A[i], ks, strict=False) if a)
+        ks.append(rhs(t + c[i] * dt, yi))
+    return y + dt * sum(bi * k for bi, k in zip(b, ks, strict=True)), 4
+
+
+def _ssprk3_step(rhs, t, y, dt, k1=None):
+    k = rhs(t, y) if k1 is None else k1
+    y1 = y + dt * k
+    y2 = 0.75 * y + 0.25 * (y1 + dt * rhs(t + dt, y1))
+    return y / 3.0 + 2.0 / 3.0 * (y2 + dt * rhs(t + 0.5 * dt, y2)), 3
+
+
+def _bs23_step(rhs, t, y, dt, k1):
+    """One Bogacki–Shampine step; returns (y3, error vector, k4 = rhs at the new point)."""
+    k2 = rhs(t + 0.5 * dt, y + 0.5 * dt * k1)
+    k3 = rhs(t + 0.75 * dt, y + 0.75 * dt * k2)
+    y3 = y + dt * (2 / 9 * k1 + 1 / 3 * k2 + 4 / 9 * k3)
+    k4 = rhs(t + dt, y3)
+    err = dt * (-5 / 72 * k1 + 1 / 12 * k2 + 1 / 9 * k3 - 1 / 8 * k4)
+    return y3, err, k4
+
+
+def _finite(a) -> bool:
+    return bool(np.all(np.isfinite(a)))
+
+
+def integrate(
+    rhs: Callable[[float, np.ndarray], np.ndarray],
+    state: np.ndarray,
+    t0: float,
+    t_end: float,
+    *,
+    method: str = "bs23",
+    dt: float | None = None,
+    dt_rule: Callable[[float, np.ndarray], float] | None = None,
+    dt_max: float = math.inf,
+    dt_min: float = 1e-10,
+    rtol: float = 1e-4,
+    atol: float = 1e-6,
+    max_steps: int = 10_000_000,
+    post_step: Callable[[float, np.ndarray], np.ndarray] | None = None,
+    check: Callable[[float, np.ndarray], None] | None = None,
+    callbacks: Sequence[Callable[[float, np.ndarray, StepInfo], bool | None]] = (),
+) -> IntegrationResult:
+    """Integrate ``dy/dt = rhs(t, y)`` from ``t0`` to ``t_end``.
+
+    Parameters
+    ----------
+    rhs : callable ``(t, y) -> dy/dt``
+        Same shape as ``y``; may raise :class:`NumericalTrouble`.
+    state : ndarray
+        Initial state (not modified).
+    t0, t_end : float
+        Time interval (scene units; shear: ``1/gamma_dot``).
+    method : {"bs23", "rk3", "rk4"}
+    dt : float, optional
+        Fixed step for ``rk3``/``rk4``, initial step for ``bs23`` (default: from
+        ``dt_rule`` or ``1e-3 (t_end - t0)``).
+    dt_rule : callable ``(t, y) -> float``, optional
+        Stability cap evaluated before every step (e.g. ``C * Ca * dx_min``).
+    dt_max, dt_min : float
+        Bounds; a step below ``dt_min`` raises :class:`NumericalTrouble`.
+    rtol, atol : float
+        Embedded error tolerance, ``max |err| / (atol + rtol max|y|) <= 1``.
+    max_steps : int
+    post_step, check, callbacks
+        Hooks, see the module docstring.
+
+    Returns
+    -------
+    IntegrationResult
+
+    Raises
+    ------
+    NumericalTrouble
+        Non-finite state or right-hand side, step-size collapse, ``check``
+        failure; ``.state`` is the last accepted (good) state.
+    """
+    y = np.array(state, copy=True)
+    t = float(t0)
+    adaptive = method == "bs23"
+    if method not in ("bs23", "rk3", "rk4"):
+        raise ValueError(f"unknown method {method!r} (bs23 | rk3 | rk4)")
+    if dt is None:
+        dt = dt_rule(t, y) if dt_rule is not None else 1e-3 * (t_end - t0)
+    dt = min(float(dt), dt_max)
+    steps = rejected = n_rhs = 0
+    history: list[float] = []
+    k1 = None
+    stop = False
+    if check is not None:
+        check(t, y)
+
+    def _rhs(tt, yy):
+        nonlocal n_rhs
+        n_rhs += 1
+        out = rhs(tt, yy)
+        if not _finite(out):
+            raise _NonFinite()
+        return out
+
+    while t < t_end - 1e-12 * max(1.0, abs(t_end)) and not stop:
+        if steps >= max_steps:
+            raise NumericalTrouble(f"max_steps = {max_steps} reached", t, y)
+        h = dt
+        if dt_rule is not None:
+            h = min(h, dt_rule(t, y))
+        h = min(h, dt_max, t_end - t)
+        err_norm = None
+        try:
+            if k1 is None:
+                k1 = _rhs(t, y)
+            if adaptive:
+                y_new, err, k_last = _bs23_step(_rhs, t, y, h, k1)
+                scale = atol + rtol * np.max(np.abs(y))
+                err_norm = float(np.max(np.abs(err)) / scale)
+                if not np.isfinite(err_norm):
+                    raise _NonFinite()
+            else:
+                stepper = _rk4_step if method == "rk4" else _ssprk3_step
+                y_new, _ = stepper(_rhs, t, y, h, k1)
+                k_last = None
+        except _NonFinite:
+            if not adaptive:
+                raise NumericalTrouble("non-finite velocity or state", t, y) from None
+            rejected += 1
+            dt = 0.25 * h
+            if dt < dt_min:
+                raise NumericalTrouble("non-finite state and step size collapsed", t,
+                                       y) from None
+            log.debug("non-finite trial state at t=%g, dt -> %g", t, dt)
+            continue
+        if adaptive:
+            # standard controller for a 3(2) pair (exponent 1/3), safety 0.9
+            fac = 0.9 * err_norm ** (-1.0 / 3.0) if err_norm > 0 else 5.0
+            if err_norm > 1.0:
+                rejected += 1
+                dt = h * max(0.2, fac)
+                if dt < dt_min:
+                    raise NumericalTrouble(f"step size collapsed below {dt_min:g}", t, y)
+                continue
+            dt = min(h * min(5.0, max(0.2, fac)), dt_max)
+        if not _finite(y_new):
+            raise NumericalTrouble("non-finite state", t, y)
+        t_new = t + h
+        if post_step is not None:
+            y_new = post_step(t_new, y_new)
+            k_last = None  # the state changed: FSAL derivative no longer valid
+        if check is not None:
+            try:
+                check(t_new, y_new)
+            except NumericalTrouble as exc:
+                raise NumericalTrouble(exc.reason, t, y) from exc
+        y, t = y_new, t_new
+        k1 = k_last
+        steps += 1
+        history.append(h)
+        info = StepInfo(step=steps, dt=h, n_rhs=n_rhs, rejected=rejected, error=err_norm)
+        for cb in callbacks:
+            if cb(t, y, info):
+                stop = True
+    return IntegrationResult(t=t, state=y, steps=steps, rejected=rejected, n_rhs=n_rhs,
+                             stopped_by_callback=stop, dt_history=history)
+
+
+class _NonFinite(Exception):
+    """Internal: a trial right-hand side or state was not finite."""

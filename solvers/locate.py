@@ -1,0 +1,130 @@
+"""Point location in a tetrahedral mesh and evaluation of P2 fields there.
+
+scikit-fem's ``Mesh.element_finder`` falls back to a search over all elements for
+every point once one point misses, which is quadratic for a cloud that straddles
+the boundary.  :class:`PointLocator` instead tests the ``k`` tetrahedra with the
+nearest centroids (vectorised), then, only for the few points that missed, every
+tetrahedron whose centroid lies within the largest centroid-to-vertex distance of
+the mesh (a complete search: a tetrahedron containing ``x`` has its centroid that
+close to ``x``).  Work is linear in the number of points.
+
+Conventions
+-----------
+Points are ``(n, 3)`` arrays (units of ``a``).  Barycentric coordinates ``(n, 4)``
+refer to the vertex order of the ``tets`` array handed to the locator.  A point is
+inside when all its barycentric coordinates are ``>= -tol`` (``tol`` is
+dimensionless, 1e-9 by default, so points on faces count as inside); others are
+reported outside, never extrapolated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+__all__ = ["PointLocator", "p2_shape_functions"]
+
+
+class PointLocator:
+    """Find the tetrahedron containing each of many points.
+
+    Parameters
+    ----------
+    points : (n_vertices, 3) array
+        Mesh vertex coordinates.
+    tets : (n_tets, 4) int array
+        Vertex indices of each tetrahedron.
+    k : int
+        Number of nearest-centroid candidates tested in the first pass.
+    tol : float
+        Barycentric tolerance for "inside" (dimensionless).
+    """
+
+    def __init__(self, points: np.ndarray, tets: np.ndarray, k: int = 8, tol: float = 1e-9):
+        self.points = np.asarray(points, dtype=float)
+        self.tets = np.asarray(tets, dtype=np.int64)
+        self.k = int(min(k, len(self.tets)))
+        self.tol = float(tol)
+        x = self.points[self.tets]  # (n_tets, 4, 3)
+        self._x0 = x[:, 0]
+        # Rows of T are the edge vectors from vertex 0: x - x0 = T^T lam[1:].
+        edges = x[:, 1:] - x[:, :1]
+        self._tinv = np.linalg.inv(np.transpose(edges, (0, 2, 1)))
+        centroids = x.mean(axis=1)
+        self._reach = float(np.linalg.norm(x - centroids[:, None], axis=2).max())
+        self._tree = cKDTree(centroids)
+
+    def barycentric(self, x: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """Barycentric coordinates ``(..., 4)`` of points ``x (..., 3)`` in ``cells (...)``."""
+        lam = np.einsum("...ij,...j->...i", self._tinv[cells], x - self._x0[cells])
+        return np.concatenate([1.0 - lam.sum(axis=-1, keepdims=True), lam], axis=-1)
+
+    def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Locate points.
+
+        Parameters
+        ----------
+        x : (n, 3) array
+            Query points.
+
+        Returns
+        -------
+        cells : (n,) int array
+            Containing tetrahedron (-1 when outside).
+        bary : (n, 4) array
+            Barycentric coordinates in that tetrahedron (NaN when outside).
+        inside : (n,) bool array
+        """
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        n = len(x)
+        cells = np.full(n, -1, dtype=np.int64)
+        bary = np.full((n, 4), np.nan)
+        if n == 0:
+            return cells, bary, np.zeros(0, dtype=bool)
+        _, cand = self._tree.query(x, k=self.k)
+        cand = cand.reshape(n, -1)
+        lam = self.barycentric(x[:, None, :], cand)  # (n, k, 4)
+        score = lam.min(axis=2)
+        best = score.argmax(axis=1)
+        ok = score[np.arange(n), best] >= -self.tol
+        cells[ok] = cand[ok, best[ok]]
+        bary[ok] = lam[ok, best[ok]]
+        for i in np.flatnonzero(~ok):
+            self._fallback(x[i], i, cells, bary)
+        return cells, bary, cells >= 0
+
+    def _fallback(self, xi, i, cells, bary):
+        """Complete search for one point among all tets whose centroid is within reach."""
+        cand = np.asarray(self._tree.query_ball_point(xi, self._reach * (1 + 1e-12)), dtype=np.int64)
+        if cand.size == 0:
+            return
+        lam = self.barycentric(np.broadcast_to(xi, (cand.size, 3)), cand)
+        score = lam.min(axis=1)
+        j = int(score.argmax())
+        if score[j] >= -self.tol:
+            cells[i] = cand[j]
+            bary[i] = lam[j]
+
+
+def p2_shape_functions(bary: np.ndarray, edge_vertices: np.ndarray) -> np.ndarray:
+    """Quadratic Lagrange shape functions at barycentric coordinates.
+
+    Parameters
+    ----------
+    bary : (n, 4) array
+        Barycentric coordinates of the points in their tetrahedra.
+    edge_vertices : (n, 6, 2) int array
+        For each point's tetrahedron, the local vertex indices (0..3) of the two
+        end points of each of its 6 edges, in the order of the edge DOFs.
+
+    Returns
+    -------
+    (n, 10) array
+        Values of the 4 vertex functions ``lam_i (2 lam_i - 1)`` followed by the 6
+        edge functions ``4 lam_a lam_b``.
+    """
+    n = len(bary)
+    rows = np.arange(n)[:, None]
+    la = bary[rows, edge_vertices[:, :, 0]]
+    lb = bary[rows, edge_vertices[:, :, 1]]
+    return np.concatenate([bary * (2.0 * bary - 1.0), 4.0 * la * lb], axis=1)

@@ -1,0 +1,285 @@
+"""Free-space Stokes single-layer potential on a spherical-harmonic capsule surface.
+
+The velocity induced by a surface load ``f`` (force per unit area exerted by the
+membrane on the fluid) in unbounded Stokes flow of viscosity 1 is
+
+    u(x) = (1 / 8 pi) \\int_S  S(x - y) . f(y)  dA(y),     S(r) = I / |r| + r r / |r|^3 .
+
+Callers scale by ``1/Ca`` (or ``1/mu``) themselves.
+
+Conventions (shared with :mod:`capsort.geometry.surface`): degree ``p``,
+``lmax = mmax = p``; real fields as complex ``alm`` in ducc0 (healpy) layout,
+spin 0; canonical grid = ducc0 ``"GL"`` geometry with ``ntheta = p + 1`` Gauss–
+Legendre colatitudes and ``nphi = 2p + 2`` longitudes ``phi_j = 2 pi j / nphi``;
+grid fields have shape ``(..., ntheta, nphi)``.
+
+Singular quadrature (targets on the surface)
+--------------------------------------------
+For a target at parametric position ``(theta0, phi0)`` the parameter sphere is
+rotated so that the target sits at the north pole of a new polar frame
+``(theta', phi')`` (Graham & Sloan 2002; Zhao et al., JCP 229 (2010) 3726;
+Veerapaneni et al., JCP 230 (2011) 5610).  In that frame the integrand is
+``S(x0 - y) . f(y) J(y) sin(theta')`` with ``J = dA / dOmega`` the area element
+per unit solid angle; ``sin(theta')`` cancels the ``1/r`` singularity, the
+product is smooth in ``theta'`` on ``[0, pi]`` and periodic in ``phi'``, so a
+Gauss–Legendre rule in ``theta'`` times the trapezoidal rule in ``phi'``
+converges spectrally.
+
+Cost: the fields ``X`` (3 coordinates) and ``f J`` (3 components) are needed at
+every target's rotated nodes, ``N * M`` points (``N = M = 2 (p+1)^2`` by
+default).  Rather than a non-uniform transform per target (DESIGN §4: 0.2 s at
+p = 16) we use that the rotated node sets of all targets on one colatitude ring
+differ only by a rotation about ``z``: node ``k`` of target ``(theta_i, phi_j)``
+has parametric position ``(theta_ik, phi_ik + phi_j)``.  Thus for each target
+ring ``i`` and rotated node ``k`` the values for all ``nphi`` targets of the ring
+form one *iso-latitude ring* at colatitude ``theta_ik`` with ``nphi`` equispaced
+pixels starting at ``phi_ik``.  All ``(p+1) M`` such rings are synthesised in a
+single call of ducc0's general-geometry ring synthesis (Legendre recursion plus
+one FFT per ring, ``O(p^5)`` in total, no per-target matrices, O(p^4) memory for
+the output only).  The kernel is then summed with numpy over the ``N x M``
+pairs.
+"""
+
+from __future__ import annotations
+
+import ducc0
+import numpy as np
+from capsort.geometry.surface import SphericalGrid
+
+__all__ = ["SingleLayer", "stokeslet_sum"]
+
+_INV_8PI = 1.0 / (8.0 * np.pi)
+
+
+def stokeslet_sum(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray,
+                  chunk: int = 2048) -> np.ndarray:
+    """Direct sum ``(1/8pi) sum_k S(x - y_k) . F_k`` (smooth quadrature, viscosity 1).
+
+    Parameters
+    ----------
+    targets : (n, 3) array
+        Evaluation points ``x``.
+    sources : (m, 3) array
+        Source points ``y_k``.
+    forces : (m, 3) array
+        Point forces ``F_k`` (traction times quadrature weight).
+    chunk : int
+        Targets per block, to bound the ``n x m`` temporaries.
+
+    Returns
+    -------
+    (n, 3) array
+        Velocity; coincident source/target pairs are skipped (their term is
+        undefined), which is only meaningful away from the sources.
+    """
+    targets = np.asarray(targets, dtype=float)
+    out = np.empty_like(targets)
+    y = np.asarray(sources, dtype=float).T[:, None, :]  # (3, 1, m)
+    F = np.asarray(forces, dtype=float).T[:, None, :]
+    for s in range(0, len(targets), chunk):
+        x = targets[s:s + chunk].T[:, :, None]  # (3, b, 1)
+        r = x - y
+        r2 = np.einsum("ibk,ibk->bk", r, r)
+        with np.errstate(divide="ignore"):
+            inv = np.where(r2 > 0.0, 1.0 / np.sqrt(r2), 0.0)
+        rf = np.einsum("ibk,ibk->bk", r, F) * inv**3
+        out[s:s + chunk] = (np.einsum("ibk,bk->bi", F, inv) + np.einsum("ibk,bk->bi", r, rf))
+    return out * _INV_8PI
+
+
+class SingleLayer:
+    """Single-layer operator of degree ``p``: precomputes the rotated quadrature once.
+
+    Parameters
+    ----------
+    p : int
+        Spherical-harmonic degree of the surfaces it will be applied to.
+    nthreads : int
+        Threads for the ducc0 transforms.
+    rot_theta : int, optional
+        Gauss–Legendre nodes in the rotated colatitude ``theta'`` (default ``p + 1``).
+    rot_phi : int, optional
+        Trapezoidal nodes in the rotated longitude ``phi'`` (default ``2p + 2``).
+    upsample : int, optional
+        Degree ``q`` of the upsampled grid used by :meth:`at_points` (default ``2p``).
+
+    Notes
+    -----
+    The accuracy on the surface is set by the degree-``p`` representation of
+    ``f J`` (interpolated to the rotated nodes) and by the rotated rule; the
+    convergence study in ``tests/test_single_layer.py`` shows spectral decay with
+    ``p`` and that enlarging the rotated rule beyond the defaults does not help
+    at equal ``p``.
+    """
+
+    def __init__(self, p: int, nthreads: int = 1, rot_theta: int | None = None,
+                 rot_phi: int | None = None, upsample: int | None = None):
+        self.p = int(p)
+        self.nthreads = int(nthreads)
+        sg = SphericalGrid(self.p)
+        self.ntheta, self.nphi = sg.ntheta, sg.nphi
+        self.n_rot_theta = int(rot_theta or self.p + 1)
+        self.n_rot_phi = int(rot_phi or 2 * self.p + 2)
+        self.upsample_degree = int(upsample or 2 * self.p)
+        self.theta = np.asarray(sg.theta)
+        self._build_rotated_rule()
+
+    # -- precomputation -------------------------------------------------
+    def _build_rotated_rule(self) -> None:
+        """Rotated nodes per target ring, laid out as a ducc0 ring geometry."""
+        t, w = np.polynomial.legendre.leggauss(self.n_rot_theta)
+        tp = 0.5 * np.pi * (t + 1.0)  # theta' in (0, pi): GL in theta', not cos(theta')
+        wt = 0.5 * np.pi * w * np.sin(tp)
+        pp = 2.0 * np.pi * np.arange(self.n_rot_phi) / self.n_rot_phi
+        TP, PP = np.meshgrid(tp, pp, indexing="ij")
+        xr = np.sin(TP) * np.cos(PP)
+        yr = np.sin(TP) * np.sin(PP)
+        zr = np.cos(TP)
+        self.rot_weights = np.repeat(wt, self.n_rot_phi) * (2.0 * np.pi / self.n_rot_phi)
+        # Rotation R_y(theta0) takes the rotated north pole to (theta0, phi = 0).
+        c0, s0 = np.cos(self.theta)[:, None], np.sin(self.theta)[:, None]
+        x = c0 * xr.ravel() + s0 * zr.ravel()
+        y = np.broadcast_to(yr.ravel(), x.shape)
+        z = -s0 * xr.ravel() + c0 * zr.ravel()
+        ring_theta = np.arccos(np.clip(z, -1.0, 1.0)).ravel()
+        ring_phi0 = np.mod(np.arctan2(y, x), 2.0 * np.pi).ravel()
+        nring = ring_theta.size
+        # The rotated nodes phi' and -phi' share their colatitude (mirror y -> -y), so
+        # the Legendre sums are computed once per unique colatitude and reused.
+        b = np.arange(self.n_rot_phi)
+        b_unique = np.minimum(b, (self.n_rot_phi - b) % self.n_rot_phi)
+        ub = np.unique(b_unique)
+        pos = np.searchsorted(ub, b_unique)
+        i_idx, a_idx, b_idx = np.meshgrid(np.arange(self.ntheta), np.arange(self.n_rot_theta),
+                                          pos, indexing="ij")
+        self._leg_index = ((i_idx * self.n_rot_theta + a_idx) * ub.size + b_idx).ravel()
+        th3 = ring_theta.reshape(self.ntheta, self.n_rot_theta, self.n_rot_phi)
+        self._leg_theta = np.ascontiguousarray(th3[:, :, ub].ravel())
+        self._ring_phi0 = np.ascontiguousarray(ring_phi0)
+        self._ring_nphi = np.full(nring, self.nphi, dtype=np.uintp)
+        self._ring_start = (np.arange(nring, dtype=np.uintp) * self.nphi).astype(np.uintp)
+        self.n_rot = self.n_rot_theta * self.n_rot_phi
+
+    def rotated_values(self, alm: np.ndarray) -> np.ndarray:
+        """Fields at every target's rotated nodes.
+
+        Parameters
+        ----------
+        alm : (nfield, nalm) complex array
+            Degree-``p`` coefficients of real fields.
+
+        Returns
+        -------
+        (nfield, ntheta, n_rot, nphi) array
+            ``out[c, i, k, j]`` = field ``c`` at rotated node ``k`` of target ``(i, j)``.
+        """
+        alm = np.ascontiguousarray(alm, dtype=np.complex128)
+        nf = alm.shape[0]
+        # Legendre sums L_m(theta_k) = sum_l lambda_lm(theta_k) a_lm at unique colatitudes,
+        # then one ring synthesis (FFT) per rotated node covering the whole target ring.
+        leg = np.stack([
+            ducc0.sht.alm2leg(alm=a[None], lmax=self.p, theta=self._leg_theta, spin=0,
+                              nthreads=self.nthreads)[0]
+            for a in alm
+        ])
+        leg = np.ascontiguousarray(leg[:, self._leg_index, :])
+        out = ducc0.sht.leg2map(leg=leg, nphi=self._ring_nphi, phi0=self._ring_phi0,
+                                ringstart=self._ring_start, nthreads=self.nthreads)
+        return out.reshape(nf, self.ntheta, self.n_rot, self.nphi)
+
+    # -- evaluation -------------------------------------------------------
+    def on_grid(self, X: np.ndarray, jac: np.ndarray, traction: np.ndarray,
+                X_alm: np.ndarray | None = None) -> np.ndarray:
+        """Single layer at the grid nodes from raw grid arrays.
+
+        Parameters
+        ----------
+        X : (3, ntheta, nphi) array
+            Node coordinates (units of ``a``).
+        jac : (ntheta, nphi) array
+            Area element per unit solid angle, ``|X_theta x X_phi| / sin(theta)``.
+        traction : (3, ntheta, nphi) array
+            Load on the fluid per unit area.
+        X_alm : (3, nalm) complex array, optional
+            Coefficients of ``X`` if already known (saves three analyses).
+
+        Returns
+        -------
+        (3, ntheta, nphi) array
+            Velocity at the nodes for viscosity 1.
+        """
+        X = np.asarray(X, dtype=float)
+        sg = SphericalGrid(self.p)
+        h = np.asarray(traction, dtype=float) * jac
+        if X_alm is None:
+            X_alm = sg.analysis(X, self.nthreads)
+        # f J is not band-limited; its degree-p projection is what the rotated rule sees.
+        alm = np.concatenate([X_alm, sg.analysis(h, self.nthreads)])
+        vals = self.rotated_values(alm)
+        w = self.rot_weights[None, :, None]
+        # r = x0 - y for target (i, j) and its rotated node k: shapes (ntheta, n_rot, nphi)
+        rx = X[0][:, None, :] - vals[0]
+        ry = X[1][:, None, :] - vals[1]
+        rz = X[2][:, None, :] - vals[2]
+        hx, hy, hz = vals[3], vals[4], vals[5]
+        inv = 1.0 / np.sqrt(rx * rx + ry * ry + rz * rz)
+        winv = w * inv
+        rh = (rx * hx + ry * hy + rz * hz) * winv * inv * inv
+        u = np.empty_like(X)
+        u[0] = np.einsum("ikj,ikj->ij", hx, winv) + np.einsum("ikj,ikj->ij", rx, rh)
+        u[1] = np.einsum("ikj,ikj->ij", hy, winv) + np.einsum("ikj,ikj->ij", ry, rh)
+        u[2] = np.einsum("ikj,ikj->ij", hz, winv) + np.einsum("ikj,ikj->ij", rz, rh)
+        return u * _INV_8PI
+
+    def on_surface(self, surface, traction: np.ndarray) -> np.ndarray:
+        """Single-layer velocity at the surface's grid nodes (singular quadrature).
+
+        Parameters
+        ----------
+        surface : capsort.geometry.surface.CapsuleSurface
+            Degree-``p`` surface (same ``p`` as this operator).
+        traction : (3, ntheta, nphi) array
+            Load exerted on the fluid, per unit area (e.g. ``Membrane.load``).
+
+        Returns
+        -------
+        (3, ntheta, nphi) array
+            ``(1/8pi) int S . f dA`` at every node, viscosity 1 (divide by Ca or mu).
+        """
+        _check_degree(surface, self.p)
+        return self.on_grid(surface.grid, surface.jacobian, traction, X_alm=surface.coeffs)
+
+    def at_points(self, surface, traction: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Single-layer velocity at arbitrary points off the surface (smooth quadrature).
+
+        Surface and load are interpolated spectrally (as degree-``p`` fields) to
+        the canonical grid of degree ``q = upsample`` (default ``2p``), where the
+        area element is recomputed exactly, and the Stokeslets are summed with
+        that grid's weights.  Near-surface limit: the rule is spectrally
+        accurate for targets farther than a few upsampled node spacings
+        (``~ 3 pi / q``, i.e. ~0.3 a at p = 16, q = 32) from the surface; its error
+        grows as the target approaches and is O(1) on the surface (use
+        :meth:`on_surface` there).  The test suite measures this.
+
+        Parameters
+        ----------
+        surface : CapsuleSurface
+        traction : (3, ntheta, nphi) array
+        points : (n, 3) array
+
+        Returns
+        -------
+        (n, 3) array
+        """
+        _check_degree(surface, self.p)
+        q = self.upsample_degree
+        fine = surface.upsample(q)
+        f_fine = surface.sgrid.upsample(np.asarray(traction, dtype=float), q, self.nthreads)
+        src = fine.grid.reshape(3, -1).T
+        F = (f_fine * fine.weights()).reshape(3, -1).T
+        return stokeslet_sum(np.atleast_2d(points), src, F)
+
+
+def _check_degree(surface, p: int) -> None:
+    if surface.p != p:
+        raise ValueError(f"surface has degree {surface.p}, operator was built for {p}")

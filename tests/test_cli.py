@@ -1,0 +1,102 @@
+"""Case validation and the CLI's contract for bad input: exit status 2, one clear line."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from capsort.case import CaseError, load_case, yaml_load
+from capsort.cli import main
+from capsort.output import atomic_path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def write(tmp_path, text, name="case.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def run_cli(args, capsys):
+    code = main(args)
+    err = capsys.readouterr().err.strip()
+    return code, err
+
+
+def test_yaml_reads_exponent_without_dot_as_float():
+    assert yaml_load("a: 1e-4\nb: 2E+3\nc: 1.5\nd: abc") == {"a": 1e-4, "b": 2000.0, "c": 1.5,
+                                                             "d": "abc"}
+
+
+def test_all_shipped_cases_validate():
+    for path in sorted((ROOT / "cases").rglob("*.yaml")):
+        case = load_case(path)
+        assert case.scene.kind in ("device", "duct", "shear", "mesh"), path
+
+
+def test_overrides_apply_and_validate():
+    case = load_case(ROOT / "cases" / "device.yaml", ["capsule.Ca=0.3", "numerics.dt=1e-3"])
+    assert case.capsule.Ca == 0.3 and case.numerics.dt == 1e-3
+    with pytest.raises(CaseError, match=r"capsule\.Ca"):
+        load_case(ROOT / "cases" / "device.yaml", ["capsule.Ca=0"])
+
+
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("capsule: {Ca: 0.05, colour: red}\n", "capsule.colour: unknown key"),
+        ("scene: {kind: device, inlet_length: -3}\n", "scene.inlet_length"),
+        ("scene: {kind: device, obstacle: {radius: 4.5}}\n", "scene.obstacle.radius"),
+        ("capsule: {Ca: -0.1}\n", "capsule.Ca"),
+        ("capsule: {Ca: 0}\n", "capsule.Ca"),
+        ("capsule: {h_ini: 3.5}\n", "capsule.h_ini"),
+        ("scene: {kind: mesh}\n", "scene.file"),
+        ("scene: {kind: mesh, file: nowhere.msh}\n", "nowhere.msh"),
+        ("numerics: {degree: two}\n", "numerics.degree"),
+        ("scene: [1, 2\n", "not valid YAML"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys, text, key):
+    case = write(tmp_path, text)
+    code, err = run_cli(["check", str(case)], capsys)
+    assert code == 2
+    assert len(err.splitlines()) == 1, err
+    assert key in err
+    if ".msh" not in key:  # schema errors name the case file; a mesh error names the mesh file
+        assert str(case) in err
+
+
+def test_missing_case_file_exits_2(tmp_path, capsys):
+    code, err = run_cli(["check", str(tmp_path / "absent.yaml")], capsys)
+    assert code == 2 and "absent.yaml" in err and len(err.splitlines()) == 1
+
+
+def test_unwritable_output_dir_exits_2(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    case = write(tmp_path, "scene: {kind: shear}\ncapsule: {Ca: 0.1, Cb: 0}\n")
+    code, err = run_cli(["run", str(case), "-o", str(blocker / "run")], capsys)
+    assert code == 2 and "not writable" in err and len(err.splitlines()) == 1
+
+
+def test_subprocess_prints_no_traceback(tmp_path):
+    case = write(tmp_path, "capsule: {Ca: -1}\n")
+    proc = subprocess.run([sys.executable, "-m", "capsort.cli", "check", str(case)],
+                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": ""})
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_atomic_write_interrupted_leaves_previous_file(tmp_path):
+    target = tmp_path / "summary.json"
+    target.write_text('{"status": "old"}')
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_text('{"status": "half')
+        raise RuntimeError("killed mid-write")
+    assert target.read_text() == '{"status": "old"}'
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]

@@ -1,0 +1,445 @@
+"""Tests of the gmsh builders in capsort.geometry (lengths in units of a).
+
+Tolerances: faces that are planar are meshed exactly, so their volumes and
+areas agree with the exact values to round-off (1e-12 relative). The
+obstacle's curved side is replaced by triangles whose vertices lie on the
+(convex) elliptic cylinder: the triangles lie inside the obstacle, so the fluid
+volume can only grow, by at most the curved area times the largest sagitta
+``c²/(8 R_min)`` of a chord of horizontal length ``c`` on a curve of smallest
+radius of curvature ``R_min``; the triangulated curved area is smaller than the
+exact one by a relative ``<= c²/(8 R_min²)``. ``c`` is measured on the mesh, so
+the bounds hold whatever sizes gmsh picked, and they are O(h²/r²).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from capsort.geometry import box as box_module
+from capsort.geometry.builders import (
+    DomainMesh,
+    build_box,
+    build_device,
+    build_duct,
+    cache_key,
+    cached_mesh,
+    device_outline,
+    device_volume,
+    load_mesh_file,
+)
+from capsort.geometry.user_mesh import boundary_facets, gmsh_session
+from scipy.integrate import quad
+
+COARSE = dict(h_max=1.2, h_min=0.5)  # cheap device variants for the shape checks
+
+
+# --------------------------------------------------------------------------- fixtures
+@pytest.fixture(scope="module")
+def device_default():
+    return build_device()
+
+
+@pytest.fixture(scope="module")
+def device_periodic():
+    return build_device(z_periodic=True, **COARSE)
+
+
+@pytest.fixture(scope="module")
+def duct():
+    return build_duct(width=6.0, height=3.0, length=10.0, h=0.7)
+
+
+@pytest.fixture(scope="module")
+def duct_periodic():
+    return build_duct(width=6.0, height=3.0, length=10.0, h=0.7, z_periodic=True, h_min=0.35)
+
+
+# --------------------------------------------------------------------------- helpers
+def signed_volumes(mesh: DomainMesh) -> np.ndarray:
+    p = mesh.points[mesh.tets]
+    return np.einsum(
+        "ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0]
+    ) / 6.0
+
+
+def sorted_rows(tri: np.ndarray) -> set:
+    return {tuple(t) for t in np.sort(tri, axis=1).tolist()}
+
+
+def assert_groups_partition_boundary(mesh: DomainMesh, periodic_z: float | None = None):
+    """inlet/outlet/wall are disjoint and cover every boundary facet (but periodic faces)."""
+    groups = {k: sorted_rows(mesh.boundaries[k]) for k in ("inlet", "outlet", "wall")}
+    for k, rows in groups.items():
+        assert len(rows) == len(mesh.boundaries[k]), f"duplicate triangles in {k}"
+    names = list(groups)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            assert not groups[a] & groups[b], f"groups {a} and {b} overlap"
+    named = set().union(*groups.values())
+    bnd = sorted_rows(boundary_facets(mesh.tets))
+    assert named <= bnd, "group triangles that are not boundary facets"
+    rest = np.array(sorted(bnd - named), dtype=np.int64).reshape(-1, 3)
+    if periodic_z is None:
+        assert len(rest) == 0, f"{len(rest)} boundary facets in no group"
+    else:
+        z = mesh.points[rest][:, :, 2]
+        assert len(rest) > 0
+        on_face = np.all(np.isclose(np.abs(z), periodic_z / 2, atol=1e-12), axis=1)
+        assert on_face.all(), "unassigned facets off the periodic faces"
+
+
+def assert_periodic_pairs(mesh: DomainMesh, height: float):
+    assert mesh.period == pytest.approx(height, abs=1e-14)
+    s, m = mesh.periodic.T
+    d = mesh.points[s] - mesh.points[m]
+    np.testing.assert_allclose(d, np.tile([0.0, 0.0, height], (len(d), 1)), rtol=0, atol=1e-12)
+    z = mesh.points[:, 2]
+    top = np.flatnonzero(np.abs(z - height / 2) < 1e-12)
+    bottom = np.flatnonzero(np.abs(z + height / 2) < 1e-12)
+    # Every node of the top face is the slave of exactly one bottom node.
+    np.testing.assert_array_equal(np.sort(s), top)
+    np.testing.assert_array_equal(np.sort(m), bottom)
+
+
+def curved_obstacle_bounds(mesh: DomainMesh, r: float, xi: float):
+    """(curved area exact, R_min, largest horizontal chord) of the obstacle side."""
+    rx = r * xi
+    arc = quad(lambda t: math.hypot(rx * math.sin(t), r * math.cos(t)), -np.pi / 2, np.pi / 2)[0]
+    area = arc * mesh.params["duct_height"]
+    r_min = min(r * r / rx, rx * rx / r)  # ellipse radii of curvature at its vertices
+    wall = mesh.boundaries["wall"]
+    p = mesh.points[wall]
+    # Curved triangles: all three nodes on the ellipse, strictly upstream of x = 0.
+    on = np.abs((p[..., 0] / rx) ** 2 + (p[..., 1] / r) ** 2 - 1) < 1e-6
+    # (Exclude top/bottom triangles whose corners happen to sit on the curve.)
+    curved = np.all(on, axis=1) & np.any(p[..., 0] < -1e-9, axis=1)
+    curved &= np.ptp(p[..., 2], axis=1) > 1e-9
+    q = p[curved][..., :2]
+    pairs = ((0, 1), (1, 2), (0, 2))
+    chord = max(np.linalg.norm(q[:, i] - q[:, j], axis=1).max() for i, j in pairs)
+    return area, r_min, chord
+
+
+# --------------------------------------------------------------------------- box and duct
+def test_duct_volume_areas_and_groups(duct):
+    W, H, L = 6.0, 3.0, 10.0
+    assert duct.volume() == pytest.approx(W * H * L, rel=1e-12)
+    assert duct.boundary_area("inlet") == pytest.approx(W * H, rel=1e-12)
+    assert duct.boundary_area("outlet") == pytest.approx(W * H, rel=1e-12)
+    assert duct.boundary_area("wall") == pytest.approx(2 * (W + H) * L, rel=1e-12)
+    x = duct.points[:, 0]
+    assert np.allclose(duct.points[duct.boundaries["inlet"]][..., 0], -L / 2)
+    assert np.allclose(duct.points[duct.boundaries["outlet"]][..., 0], L / 2)
+    assert x.min() == pytest.approx(-L / 2) and x.max() == pytest.approx(L / 2)
+    assert signed_volumes(duct).min() > 0
+    assert_groups_partition_boundary(duct)
+
+
+def test_duct_periodic_pairs_and_axis_refinement(duct_periodic, duct):
+    m = duct_periodic
+    W, H, L = 6.0, 3.0, 10.0
+    assert m.volume() == pytest.approx(W * H * L, rel=1e-12)
+    assert m.boundary_area("wall") == pytest.approx(2 * H * L, rel=1e-12)  # only y = ±W/2
+    assert_periodic_pairs(m, H)
+    assert_groups_partition_boundary(m, periodic_z=H)
+    assert signed_volumes(m).min() > 0
+    # Refinement near y = 0: edges there are about h_min, twice finer than at the walls.
+    sk = m.to_skfem()
+    e = sk.edges.T
+    mid = 0.5 * (m.points[e[:, 0]] + m.points[e[:, 1]])
+    length = np.linalg.norm(m.points[e[:, 0]] - m.points[e[:, 1]], axis=1)
+    core = length[np.abs(mid[:, 1]) < 0.75].mean()
+    outer = length[np.abs(mid[:, 1]) > 2.6].mean()
+    assert core < 0.65 * outer
+    assert m.n_points > 1.5 * duct.n_points
+
+
+def test_box_all_walls_and_named_faces():
+    m = build_box([0, 0, 0], [2.0, 1.0, 1.5], h=0.4)
+    assert m.volume() == pytest.approx(3.0, rel=1e-12)
+    assert m.boundaries["inlet"].shape == (0, 3) and m.boundaries["outlet"].shape == (0, 3)
+    assert m.boundary_area("wall") == pytest.approx(2 * (2 + 3 + 1.5), rel=1e-12)
+    assert_groups_partition_boundary(m)
+    m2 = build_box([0, 0, 0], [2.0, 1.0, 1.5], h=0.4, inlet_face="y-", outlet_face="z+")
+    assert m2.boundary_area("inlet") == pytest.approx(2 * 1.5, rel=1e-12)
+    assert m2.boundary_area("outlet") == pytest.approx(2 * 1.0, rel=1e-12)
+    assert np.allclose(m2.points[m2.boundaries["inlet"]][..., 1], 0.0)
+    assert np.allclose(m2.points[m2.boundaries["outlet"]][..., 2], 1.5)
+    assert_groups_partition_boundary(m2)
+    sk = m2.to_skfem()
+    assert set(sk.boundaries) >= {"inlet", "outlet", "wall"}
+
+
+def test_box_refinement_plane_and_ball():
+    h, h_fine = 0.5, 0.1
+    m = build_box([-2, -2, 0], [2, 2, 2], h=h, refine_near_plane=("z-", h_fine, 0.3),
+                  refine_ball=([1.0, 1.0, 1.5], 0.3, 0.08))
+    assert m.volume() == pytest.approx(32.0, rel=1e-12)
+    assert signed_volumes(m).min() > 0
+    sk = m.to_skfem()
+    e = sk.edges.T
+    mid = 0.5 * (m.points[e[:, 0]] + m.points[e[:, 1]])
+    length = np.linalg.norm(m.points[e[:, 0]] - m.points[e[:, 1]], axis=1)
+    near = length[mid[:, 2] < 0.2].mean()
+    ball = length[np.linalg.norm(mid - [1.0, 1.0, 1.5], axis=1) < 0.2].mean()
+    far = length[(mid[:, 2] > 1.2) & (np.linalg.norm(mid - [1.0, 1.0, 1.5], axis=1) > 1.5)].mean()
+    # gmsh edges are ~1-1.5 times the target size.
+    assert near < 1.6 * h_fine
+    assert ball < 1.6 * 0.08
+    assert far > 0.8 * h
+
+
+def test_builds_are_deterministic_and_leave_gmsh_clean():
+    import gmsh
+
+    a = build_box([0, 0, 0], [1, 1, 1], h=0.25, refine_ball=([0.5, 0.5, 0.5], 0.2, 0.1))
+    b = build_box([0, 0, 0], [1, 1, 1], h=0.25, refine_ball=([0.5, 0.5, 0.5], 0.2, 0.1))
+    np.testing.assert_array_equal(a.points, b.points)
+    np.testing.assert_array_equal(a.tets, b.tets)
+    assert not gmsh.isInitialized()
+    # Inside a user's own gmsh session: the session survives, options are restored.
+    gmsh.initialize(readConfigFiles=False, interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 1)
+        gmsh.model.add("users_model")
+        c = build_box([0, 0, 0], [1, 1, 1], h=0.25, refine_ball=([0.5, 0.5, 0.5], 0.2, 0.1))
+        assert gmsh.isInitialized()
+        assert gmsh.model.getCurrent() == "users_model"
+        assert gmsh.option.getNumber("General.Terminal") == 1
+        np.testing.assert_array_equal(a.tets, c.tets)
+    finally:
+        gmsh.finalize()
+
+
+# --------------------------------------------------------------------------- device
+def test_default_device_volume_areas_and_size(device_default):
+    m = device_default
+    W, H, L_d = 8.0, 4.0, 12.0
+    exact = device_volume(m.params)
+    assert exact == pytest.approx((8 * 12 + (8 + 12) * 12 - 2 * np.pi) * 4, rel=1e-14)
+    area, r_min, chord = curved_obstacle_bounds(m, 2.0, 1.0)
+    excess = m.volume() - exact
+    assert -1e-9 <= excess <= area * chord**2 / (8 * r_min)
+    assert m.boundary_area("inlet") == pytest.approx(W * H, rel=1e-12)
+    assert m.boundary_area("outlet") == pytest.approx((W + 2 * L_d * math.tan(math.pi / 4)) * H,
+                                                      rel=1e-12)
+    flat = 2 * 12 * H + 2 * (L_d / math.cos(math.pi / 4)) * H + 2 * 2.0 * H
+    section = exact / H
+    wall_exact = flat + area + 2 * section
+    # Top and bottom gain the polygonal excess (excess/H each); the curved side
+    # is shorter than the exact arc.
+    deficit = m.boundary_area("wall") - wall_exact - 2 * excess / H
+    assert -area * chord**2 / (8 * r_min**2) <= deficit <= 1e-9
+    assert signed_volumes(m).min() > 0
+    assert_groups_partition_boundary(m)
+    # Budget of the P2 velocity space: vertices + edges in 100k-400k.
+    sk = m.to_skfem()
+    n_p2 = m.n_points + sk.edges.shape[1]
+    assert 100_000 <= n_p2 <= 400_000
+    for key in ("h_max", "h_min", "refine_halfwidth", "size_growth"):
+        assert key in m.params
+
+
+def test_default_device_refinement_follows_capsule_path(device_default):
+    m = device_default
+    sk = m.to_skfem()
+    e = sk.edges.T
+    mid = 0.5 * (m.points[e[:, 0]] + m.points[e[:, 1]])
+    length = np.linalg.norm(m.points[e[:, 0]] - m.points[e[:, 1]], axis=1)
+    x, y = mid[:, 0], np.abs(mid[:, 1])
+    corridor = length[(x < -5) & (y < 2.0)].mean()
+    gap = length[(np.abs(x) < 0.5) & (y > 2.2) & (y < 3.8)].mean()
+    outside = length[(x < -7) & (y > 3.6)].mean()
+    far_diffuser = length[x > 10].mean()
+    assert corridor < 1.5 * 0.25 and gap < 1.5 * 0.25
+    assert outside > 2 * corridor and far_diffuser > 2 * corridor
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [dict(obstacle_stretch=2.0), dict(obstacle_stretch=2 / 3), dict(obstacle_shape="none")],
+    ids=["stretch2", "stretch2/3", "no-obstacle"],
+)
+def test_device_variants_volume(kw):
+    m = build_device(**kw, **COARSE)
+    exact = device_volume(m.params)
+    excess = m.volume() - exact
+    if kw.get("obstacle_shape") == "none":
+        assert exact == pytest.approx((8 * 12 + (8 + 12) * 12) * 4, rel=1e-14)
+        assert abs(excess) < 1e-10 * exact
+    else:
+        xi = kw["obstacle_stretch"]
+        assert exact == pytest.approx((8 * 12 + 20 * 12 - np.pi * 2 * xi) * 4, rel=1e-14)
+        area, r_min, chord = curved_obstacle_bounds(m, 2.0, xi)
+        assert -1e-9 <= excess <= area * chord**2 / (8 * r_min)
+        # The obstacle reaches upstream to x = -r*xi (its nodes lie on the ellipse).
+        wall = m.points[np.unique(m.boundaries["wall"])]
+        inside = wall[np.abs(wall[:, 1]) < 2.0 - 1e-9]
+        upstream = inside[inside[:, 0] < -1e-9]
+        assert -2.0 * xi - 1e-9 <= upstream[:, 0].min() <= -2.0 * xi + chord
+    assert m.boundary_area("inlet") == pytest.approx(32.0, rel=1e-12)
+    assert m.boundary_area("outlet") == pytest.approx(128.0, rel=1e-12)
+    assert signed_volumes(m).min() > 0
+    assert_groups_partition_boundary(m)
+
+
+def test_device_periodic(device_periodic):
+    m = device_periodic
+    H = 4.0
+    assert_periodic_pairs(m, H)
+    assert_groups_partition_boundary(m, periodic_z=H)
+    area, r_min, chord = curved_obstacle_bounds(m, 2.0, 1.0)
+    flat = 2 * 12 * H + 2 * (12 / math.cos(math.pi / 4)) * H + 2 * 2.0 * H
+    deficit = m.boundary_area("wall") - (flat + area)
+    assert -area * chord**2 / (8 * r_min**2) <= deficit <= 1e-9
+    assert signed_volumes(m).min() > 0
+
+
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        (dict(obstacle_radius=4.5), ["obstacle_radius=4.5", "duct_width/2=4"]),
+        (dict(inlet_length=-1.0), ["inlet_length=-1.0"]),
+        (dict(diffuser_angle_deg=90.0), ["diffuser_angle_deg=90.0", "(0, 90)"]),
+        (dict(diffuser_angle_deg=0.0), ["diffuser_angle_deg=0.0"]),
+        (dict(h_min=1.0, h_max=0.5), ["h_min=1.0", "h_max=0.5"]),
+        (dict(obstacle_shape="square"), ["obstacle_shape='square'"]),
+        (dict(obstacle_stretch=7.0), ["obstacle_radius*obstacle_stretch=14", "inlet_length=12"]),
+        (dict(duct_height=0.0), ["duct_height=0.0"]),
+    ],
+)
+def test_device_rejects_bad_parameters(kw, words):
+    with pytest.raises(ValueError) as err:
+        build_device(**kw)
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_box_and_duct_reject_bad_parameters():
+    with pytest.raises(ValueError, match="upper"):
+        build_box([0, 0, 0], [1, -1, 1])
+    with pytest.raises(ValueError, match="inlet_face='w-'"):
+        build_box([0, 0, 0], [1, 1, 1], inlet_face="w-")
+    with pytest.raises(ValueError, match="refine_near_plane"):
+        build_box([0, 0, 0], [1, 1, 1], refine_near_plane=("z-", 0.1))
+    with pytest.raises(ValueError, match="length=-2"):
+        build_duct(length=-2)
+
+
+# --------------------------------------------------------------------------- outline
+def test_device_outline_matches_geometry():
+    p = dict(duct_width=8.0, inlet_length=10.0, diffuser_length=6.0, diffuser_angle_deg=30.0,
+             obstacle_radius=1.5, obstacle_stretch=2.0)
+    lower, upper, inlet, outlet, obstacle = device_outline(p)
+    y_out = 4 + 6 * math.tan(math.radians(30))
+    np.testing.assert_allclose(lower, [[-10, -4], [0, -4], [6, -y_out]], atol=1e-14)
+    np.testing.assert_allclose(upper[:, 1], -lower[:, 1])
+    assert np.ptp(inlet[:, 1]) == pytest.approx(8.0) and np.ptp(outlet[:, 1]) == pytest.approx(
+        2 * y_out)
+    np.testing.assert_allclose(obstacle[0], obstacle[-1])
+    assert obstacle[:, 0].min() == pytest.approx(-3.0) and obstacle[:, 0].max() == pytest.approx(0)
+    assert np.abs(obstacle[:, 1]).max() == pytest.approx(1.5)
+    assert len(device_outline({**p, "obstacle_shape": "none"})) == 4
+    duct_lines = device_outline({"builder": "duct", "width": 6.0, "length": 10.0})
+    np.testing.assert_allclose(duct_lines[0], [[-5, -3], [5, -3]])
+
+
+def test_outline_from_mesh_params(device_periodic):
+    lines = device_outline(device_periodic.params)
+    allpts = np.vstack(lines)
+    xy = device_periodic.points[:, :2]
+    # The mesh fills exactly the outlined region's bounding box.
+    np.testing.assert_allclose(allpts.min(axis=0), xy.min(axis=0), atol=1e-9)
+    np.testing.assert_allclose(allpts.max(axis=0), xy.max(axis=0), atol=1e-9)
+
+
+# --------------------------------------------------------------------------- cache
+def test_cached_mesh_identical_and_keyed(tmp_path, monkeypatch):
+    params = dict(width=4.0, height=2.0, length=6.0, h=0.6)
+    first = cached_mesh("duct", params, cache_dir=tmp_path)
+    files = list(tmp_path.glob("*.npz"))
+    assert len(files) == 1
+
+    def no_rebuild(**kw):
+        raise AssertionError("cache miss")
+
+    monkeypatch.setattr(box_module, "build_duct", no_rebuild)
+    again = cached_mesh("duct", params, cache_dir=tmp_path)
+    np.testing.assert_array_equal(first.points, again.points)
+    np.testing.assert_array_equal(first.tets, again.tets)
+    for k in first.boundaries:
+        np.testing.assert_array_equal(first.boundaries[k], again.boundaries[k])
+    assert first.params == again.params and again.periodic is None
+    # A mesh's own params hit the same entry; defaults filled in give the same key.
+    cached_mesh("duct", first.params, cache_dir=tmp_path)
+    assert cache_key("duct", params) == cache_key("duct", {**params, "z_periodic": False})
+    assert cache_key("duct", params) != cache_key("duct", {**params, "h": 0.5})
+    assert cache_key("duct", params) != cache_key("box", {"lower": [0, 0, 0], "upper": [1, 1, 1]})
+    with pytest.raises(ValueError, match="unknown parameter 'hh'"):
+        cache_key("duct", {"hh": 1})
+
+
+def test_cached_mesh_periodic_env_dir_and_corrupt_entry(tmp_path, monkeypatch):
+    monkeypatch.setenv("CAPSORT_CACHE", str(tmp_path / "env"))
+    params = dict(width=4.0, height=2.0, length=4.0, h=0.6, z_periodic=True)
+    first = cached_mesh("duct", params)
+    (entry,) = (tmp_path / "env").glob("*.npz")
+    again = cached_mesh("duct", params)
+    np.testing.assert_array_equal(first.periodic, again.periodic)
+    assert again.period == 2.0
+    entry.write_bytes(b"not a zip file")
+    rebuilt = cached_mesh("duct", params)
+    np.testing.assert_array_equal(first.tets, rebuilt.tets)
+    assert DomainMesh.load(entry).n_tets == first.n_tets
+
+
+# --------------------------------------------------------------------------- user mesh files
+def write_box_msh(path, groups=("inlet", "outlet", "wall"), version=4.1):
+    """A 2 x 1 x 1 box: inlet x = 0, outlet x = 2, the rest wall."""
+    with gmsh_session("writer") as gmsh:
+        vol = gmsh.model.occ.addBox(0, 0, 0, 2, 1, 1)
+        gmsh.model.occ.synchronize()
+        faces = {}
+        for _, tag in gmsh.model.getEntities(2):
+            c = gmsh.model.occ.getCenterOfMass(2, tag)
+            key = "inlet" if abs(c[0]) < 1e-9 else "outlet" if abs(c[0] - 2) < 1e-9 else "wall"
+            faces.setdefault(key, []).append(tag)
+        for name in groups:
+            gmsh.model.addPhysicalGroup(2, faces[name], name=name)
+        gmsh.model.addPhysicalGroup(3, [vol], name="fluid")
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 0.3)
+        gmsh.option.setNumber("Mesh.MshFileVersion", version)
+        gmsh.model.mesh.generate(3)
+        gmsh.write(str(path))
+
+
+@pytest.mark.parametrize("version", [2.2, 4.1])
+def test_load_mesh_file_roundtrip(tmp_path, version):
+    path = tmp_path / "box.msh"
+    write_box_msh(path, version=version)
+    m = load_mesh_file(path)
+    assert m.volume() == pytest.approx(2.0, rel=1e-12)
+    assert m.boundary_area("inlet") == pytest.approx(1.0, rel=1e-12)
+    assert m.boundary_area("outlet") == pytest.approx(1.0, rel=1e-12)
+    assert m.boundary_area("wall") == pytest.approx(8.0, rel=1e-12)
+    assert signed_volumes(m).min() > 0
+    assert_groups_partition_boundary(m)
+    assert m.params["builder"] == "file"
+    cached = cached_mesh("file", {"path": str(path)}, cache_dir=tmp_path / "c")
+    np.testing.assert_array_equal(cached.tets, m.tets)
+
+
+def test_load_mesh_file_errors(tmp_path):
+    missing = tmp_path / "no_inlet.msh"
+    write_box_msh(missing, groups=("outlet", "wall"))
+    expected = r"mesh file .*no_inlet\.msh has no physical group 'inlet'"
+    with pytest.raises(ValueError, match=expected):
+        load_mesh_file(missing)
+    with pytest.raises(FileNotFoundError, match="nowhere.msh"):
+        load_mesh_file(tmp_path / "nowhere.msh")
+    garbage = tmp_path / "garbage.msh"
+    garbage.write_text("this is not a mesh\n")
+    with pytest.raises(ValueError, match="garbage.msh"):
+        load_mesh_file(garbage)

@@ -1,0 +1,135 @@
+"""Time stepping and the unbounded-shear scene (neo-Hookean, our Gs convention, Cb = 0).
+
+References for the steady Taylor deformation of an initially spherical
+neo-Hookean capsule (equal viscosities), converted to our ``Ca = mu gamma a/Gs``
+(their ``Ca_E = Ca/3``, DESIGN §2): Ca = 0.075 -> D = 0.152, Ca = 0.3 -> D = 0.382
+(Ramanujan & Pozrikidis 1998; Huet & Wachs 2023); small deformation
+``D = (25/12) Ca`` (Barthès-Biesel 1980, with ``Es = 3 Gs``).
+
+Measured convergence (see benchmarks/README.md for the full table):
+steady D at Ca = 0.075: p = 8: 0.1545, p = 12: 0.1547, p = 16: 0.1547.
+"""
+
+import numpy as np
+import pytest
+from capsort.geometry.surface import ellipsoid, sphere
+
+from capsort.shear import ShearProblem, run_shear, taylor_deformation
+from capsort.stepping import NumericalTrouble, integrate
+
+# --------------------------------------------------------------------------- stepping
+
+
+@pytest.mark.parametrize("method,order", [("rk3", 3), ("rk4", 4)])
+def test_fixed_step_order(method, order):
+    """y' = -y + cos t: observed order of the fixed-step schemes."""
+    def rhs(t, y):
+        return -y + np.cos(t)
+
+    exact = 0.5 * (np.cos(2.0) + np.sin(2.0)) + (1.0 - 0.5) * np.exp(-2.0)
+    errs = [abs(integrate(rhs, np.array([1.0]), 0.0, 2.0, method=method, dt=dt).state[0]
+                - exact) for dt in (0.1, 0.05)]
+    assert abs(np.log2(errs[0] / errs[1]) - order) < 0.3
+
+
+def test_adaptive_meets_tolerance_and_finds_stability_limit():
+    """Stiff linear decay y' = -k y: BS23 stays stable and accurate; its steps settle near
+    the explicit stability limit (|z| = 2.5 on the real axis for the 3-stage scheme)."""
+    k = 1000.0
+
+    def rhs(t, y):
+        return -k * (y - np.sin(t))
+
+    res = integrate(rhs, np.array([0.0]), 0.0, 1.0, rtol=1e-4, atol=1e-8)
+    y_exact = (k * k * np.sin(1.0) - k * np.cos(1.0)) / (k * k + 1) \
+        + k / (k * k + 1) * np.exp(-k)
+    assert abs(res.state[0] - y_exact) < 1e-3
+    assert np.median(res.dt_history[-50:]) * k < 3.0
+
+
+def test_nan_raises_with_last_good_state():
+    def rhs(t, y):
+        return np.full_like(y, np.nan) if t > 0.5 else np.ones_like(y)
+
+    with pytest.raises(NumericalTrouble) as exc:
+        integrate(rhs, np.zeros(2), 0.0, 1.0, method="rk4", dt=0.1)
+    assert np.all(np.isfinite(exc.value.state))
+    assert 0.4 < exc.value.t < 0.65
+    np.testing.assert_allclose(exc.value.state, exc.value.t)
+
+
+def test_check_hook_and_callbacks():
+    seen = []
+
+    def check(t, y):
+        if y[0] > 2.0:
+            raise NumericalTrouble("runaway", t, y)
+
+    with pytest.raises(NumericalTrouble) as exc:
+        integrate(lambda t, y: y, np.ones(1), 0.0, 5.0, method="rk4", dt=0.01, check=check,
+                  callbacks=[lambda t, y, info: seen.append(info.step)])
+    assert exc.value.state[0] <= 2.0 and seen == list(range(1, len(seen) + 1))
+    res = integrate(lambda t, y: y, np.ones(1), 0.0, 5.0, method="rk4", dt=0.01,
+                    callbacks=[lambda t, y, info: t >= 1.0])
+    assert res.stopped_by_callback and abs(res.t - 1.0) < 0.011
+
+# --------------------------------------------------------------------------- diagnostics
+
+
+def test_taylor_deformation_of_tilted_ellipsoid():
+    """Exact D = (A - B)/(A + B) and inclination for an ellipsoid rotated in the x-y plane."""
+    ang = np.radians(30.0)
+    R = np.array([[np.cos(ang), -np.sin(ang), 0], [np.sin(ang), np.cos(ang), 0], [0, 0, 1]])
+    e = ellipsoid(12, (1.4, 0.8, 1.0), rotation=R, center=(0.3, -0.2, 0.1))
+    D, inc = taylor_deformation(e)
+    assert abs(D - 0.6 / 2.2) < 1e-12
+    assert abs(inc - 30.0) < 1e-9
+
+
+def test_stretched_capsule_relaxes():
+    """Sign of the load: without flow, an ellipsoid on a spherical reference shrinks back
+    (its elastic energy decreases along the single-layer velocity)."""
+    p = 8
+    prob = ShearProblem(sphere(p), Ca=1.0)
+    s = ellipsoid(p, (1.2, 1.0, 1.0 / 1.2))
+    u = prob.sl.on_surface(s, prob.membrane.load(s))
+    # dE/dt = -int f.u dA < 0 with f the load on the fluid (dissipation > 0)
+    assert s.integrate(np.sum(prob.membrane.load(s) * u, axis=0)) > 0.0
+    x_new = s.grid + 0.01 * u
+    s2 = type(s).from_grid(x_new, p)
+    assert prob.membrane.energy(s2) < prob.membrane.energy(s)
+
+# --------------------------------------------------------------------------- shear runs
+
+
+def test_shear_Ca0075_default():
+    """Ca = 0.075 at p = 12 to t = 3 (steady to 2e-4): D within 3 % of 0.152."""
+    r = run_shear(0.075, p=12, t_end=3.0, sample_dt=0.1)
+    assert r.status == "done"
+    assert abs(r.taylor_D[-1] / 0.152 - 1) < 0.03, r.taylor_D[-1]
+    # tank-treading orientation: inclination between 0 and 45 degrees
+    assert 20.0 < r.inclination[-1] < 45.0
+    assert r.volume_drift < 1e-3
+    assert np.abs(r.centroid).max() < 1e-8  # symmetric flow: the capsule does not drift
+
+
+@pytest.mark.slow
+def test_shear_small_deformation_Ca001():
+    """D = (25/12) Ca at Ca = 0.01 within 3 % (stiff: the step is stability limited)."""
+    r = run_shear(0.01, p=12, t_end=3.0, sample_dt=0.1)
+    assert abs(r.taylor_D[-1] / (25 / 12 * 0.01) - 1) < 0.03, r.taylor_D[-1]
+
+
+@pytest.mark.slow
+def test_shear_Ca03():
+    r = run_shear(0.3, p=16, t_end=10.0, sample_dt=0.1)
+    assert abs(r.steady_D / 0.382 - 1) < 0.03, r.steady_D
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("Ca", [0.01, 0.6])
+def test_shear_stable_ten_shear_times(Ca):
+    """Stiff and soft capsules run 10 shear times: no trouble, volume drift < 1e-4."""
+    r = run_shear(Ca, p=12, t_end=10.0, sample_dt=0.2)
+    assert r.status == "done"
+    assert r.volume_drift < 1e-4, r.volume_drift
