@@ -196,9 +196,9 @@ def run_shear(
     skalak_C: float = 1.0,
     prestress: float = 0.0,
     method: str = "bs23",
-    rtol: float = 1e-4,
+    rtol: float = 1e-5,
     dt: float | None = None,
-    dt_max: float = 0.1,
+    dt_max: float = 0.05,
     dt_factor: float | None = None,
     volume_correction: bool = False,
     sample_dt: float = 0.05,
@@ -225,7 +225,10 @@ def run_shear(
         Time integration (:func:`capsort.stepping.integrate`); default the
         Bogacki–Shampine pair with error control (``rtol`` relative to the
         largest coefficient), which finds the membrane's explicit stability
-        limit by itself.
+        limit by itself.  ``rtol = 1e-5`` costs no more steps than 1e-4 (the
+        step is stability limited) but keeps the controller off the stability
+        edge: volume drift at Ca = 0.075, p = 12 over 3 shear times drops from
+        1.8e-4 to 4e-6.
     dt_factor : float, optional
         If given, also cap ``dt <= dt_factor * Ca * dx_min`` (explicit stability rule).
         Required for the fixed-step methods ``rk3``/``rk4`` unless ``dt`` is given.

@@ -182,6 +182,7 @@ def build_box(
     if not all(u > lw for u, lw in zip(upper, lower, strict=True)):
         raise ValueError(f"upper={upper} must exceed lower={lower} in every coordinate")
     _positive("h", h)
+    h = float(h)
     for name, face in (("inlet_face", inlet_face), ("outlet_face", outlet_face)):
         if face is not None and face not in FACE_NAMES:
             raise ValueError(f"{name}={face!r} must be one of {', '.join(FACE_NAMES)}")
@@ -299,10 +300,12 @@ def build_duct(
     _positive("h_min", h_min, allow_none=True)
     if h_min is not None and h_min > h:
         raise ValueError(f"h_min={h_min} must not exceed h={h}")
+    # Plain floats: their repr goes into a gmsh MathEval expression.
     width, height, length, h = float(width), float(height), float(length), float(h)
+    h_min = None if h_min is None else float(h_min)
     params = {
         "builder": "duct", "width": width, "height": height, "length": length, "h": h,
-        "z_periodic": bool(z_periodic), "h_min": None if h_min is None else float(h_min),
+        "z_periodic": bool(z_periodic), "h_min": h_min,
     }
     lower = [-length / 2, -width / 2, -height / 2]
     upper = [length / 2, width / 2, height / 2]

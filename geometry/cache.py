@@ -49,6 +49,17 @@ def _plain(value):
     return value
 
 
+def _numbers_as_floats(value):
+    """2 and 2.0 build the same mesh, so they must give the same key."""
+    if isinstance(value, dict):
+        return {k: _numbers_as_floats(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_numbers_as_floats(v) for v in value]
+    if isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
 def _bound_params(builder_name: str, params: dict) -> tuple:
     builders = _builders()
     if builder_name not in builders:
@@ -81,7 +92,7 @@ def cache_key(builder_name: str, params: dict) -> str:
     the same key. For ``"file"`` the key also covers the file's contents.
     """
     _, full = _bound_params(builder_name, params)
-    keyed = {k: _plain(v) for k, v in full.items() if k not in _NOT_IN_KEY}
+    keyed = {k: _numbers_as_floats(_plain(v)) for k, v in full.items() if k not in _NOT_IN_KEY}
     if builder_name == "file":
         path = os.path.abspath(os.fspath(full["path"]))
         keyed["path"] = path

@@ -221,10 +221,15 @@ def build_device(
                                 scale=max(W, H, L_in, L_d))
         obstacle_faces = []
         if has_obstacle:
+            # Obstacle faces: the walls inside the obstacle's bounding box (a margin
+            # for OCC's padded boxes, well below the gap and the obstacle depth).
+            eps = 0.1 * min(W / 2 - r, r * xi, 1e-2)
             for tag in faces["wall"]:
                 x0, y0, _, x1, y1, _ = gmsh.model.getBoundingBox(2, tag)
-                if x0 > -r * xi - 1e-6 and x1 < 1e-6 and y0 > -r - 1e-6 and y1 < r + 1e-6:
+                if x0 > -r * xi - eps and x1 < eps and y0 > -r - eps and y1 < r + eps:
                     obstacle_faces.append(tag)
+        if has_obstacle and not obstacle_faces:  # pragma: no cover - OCC invariant
+            raise RuntimeError("could not identify the obstacle faces")
         if len(faces["z-"]) != 1 or len(faces["z+"]) != 1 or not faces["inlet"] \
                 or not faces["outlet"]:  # pragma: no cover - OCC invariant
             raise RuntimeError(f"unexpected device faces: {faces}")

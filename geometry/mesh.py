@@ -10,7 +10,10 @@ Lengths in units of the capsule radius ``a``.  The flow enters through the
 ``inlet`` boundary (normal along -x for the built-in devices), leaves through
 ``outlet``; ``wall`` is every no-slip surface.  For domains periodic in z the
 two periodic faces carry no boundary group; instead ``periodic`` lists node
-pairs ``(slave, master)`` with ``x[slave] = x[master] + (0, 0, period)``.
+pairs ``(slave, master)`` with ``x[slave] = x[master] + (0, 0, period)``: the
+slave is on the upper face ``z = +H/2``, the master on the lower face ``z = -H/2``;
+every node of the upper face (corner and edge nodes included) appears exactly once
+as a slave, and no node is both a slave and a master.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ class DomainMesh:
         Node indices of each tetrahedron (positively oriented).
     boundaries : dict[str, (n_tri, 3) int array]
         Boundary triangles by physical group; at least ``inlet``, ``outlet``, ``wall``.
+        The built-in builders and ``load_mesh_file`` order each triangle so that
+        its right-hand normal ``(p1 - p0) x (p2 - p0)`` points out of the domain.
     periodic : (n_pairs, 2) int array or None
         ``(slave, master)`` node pairs of a z-periodic domain, else ``None``.
     period : float or None

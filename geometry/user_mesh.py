@@ -97,6 +97,29 @@ def _orient_positive(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
     return tets
 
 
+def _orient_outward(points: np.ndarray, tets: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Order each boundary triangle so that its right-hand normal points out of the domain."""
+    if not len(tri):
+        return tri
+    n = len(points)
+    faces = np.concatenate([tets[:, [1, 2, 3]], tets[:, [0, 2, 3]],
+                            tets[:, [0, 1, 3]], tets[:, [0, 1, 2]]])
+    opposite = np.concatenate([tets[:, 0], tets[:, 1], tets[:, 2], tets[:, 3]])
+    keys = _row_keys(np.sort(faces, axis=1), n)
+    order = np.argsort(keys, kind="stable")
+    want = _row_keys(np.sort(tri, axis=1), n)
+    pos = np.minimum(np.searchsorted(keys[order], want), len(keys) - 1)
+    if np.any(keys[order][pos] != want):
+        raise ValueError("boundary triangles that are not faces of the tetrahedra")
+    inner = points[opposite[order][pos]]
+    p = points[tri]
+    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    flip = np.einsum("ij,ij->i", normal, inner - p[:, 0]) > 0
+    tri = tri.copy()
+    tri[flip, 1], tri[flip, 2] = tri[flip, 2], tri[flip, 1].copy()
+    return tri
+
+
 def model_to_domain_mesh(
     gmsh,
     *,
@@ -174,6 +197,7 @@ def model_to_domain_mesh(
     for name in required:
         if name not in groups:
             raise ValueError(f"{source} has no physical group {name!r}")
+    groups = {name: _orient_outward(points, tets, tri) for name, tri in groups.items()}
 
     periodic = None
     if periodic_surfaces:

@@ -297,3 +297,62 @@ def oseen_velocity(sources, forces, points, mu: float = 1.0, self_tol: float = 1
         return v
 
     return _dense_sum(sources, forces, points, fn)
+
+
+def blake_velocity(sources, forces, points, wall_z: float = 0.0, mu: float = 1.0) -> np.ndarray:
+    """Velocity of Stokeslets above the no-slip plane ``z = wall_z`` (Blake 1971).
+
+    Exact reference for the wall correction.  With ``h = y_3 − wall_z`` the height
+    of the source, ``r = x − y``, ``R = x − y*`` (``y*`` the mirror image) and
+    ``S_ij(r) = δ_ij/r + r_i r_j/r³``:
+
+    ``8πμ u_i = F_j [S_ij(r) − S_ij(R) + 2h D_j ∂_{R_j} H_i(R)]``,
+    ``H_i = h R_i/R³ − (δ_i3/R + R_i R_3/R³)``, ``D = diag(1, 1, −1)``
+
+    (J. R. Blake, Proc. Camb. Phil. Soc. 70 (1971) 303, eq. (4.12) written with the
+    image derivatives expanded).  Direct ``O(N M)`` sum; points must not coincide
+    with sources.
+
+    Parameters
+    ----------
+    sources, forces : (n, 3) arrays
+        Positions (``z > wall_z``) and forces.
+    points : (m, 3) array
+        Targets (``z ≥ wall_z``).
+    wall_z : float
+        Height of the wall.
+    mu : float
+        Viscosity.
+
+    Returns
+    -------
+    (m, 3) array
+    """
+    sources = np.atleast_2d(np.asarray(sources, dtype=float))
+    forces = np.atleast_2d(np.asarray(forces, dtype=float))
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    out = np.zeros((len(points), 3))
+    eye = np.eye(3)
+    dsign = np.array([1.0, 1.0, -1.0])
+    for y, f in zip(sources, forces, strict=True):
+        h = y[2] - wall_z
+        ystar = np.array([y[0], y[1], wall_z - h])
+        r = points - y
+        R = points - ystar
+        rn = np.linalg.norm(r, axis=1)[:, None, None]
+        Rn = np.linalg.norm(R, axis=1)[:, None, None]
+        S_r = eye / rn + r[:, :, None] * r[:, None, :] / rn**3
+        S_R = eye / Rn + R[:, :, None] * R[:, None, :] / Rn**3
+        Ri, Rk = R[:, :, None], R[:, None, :]  # dH[:, i, k] = ∂H_i/∂R_k
+        R3 = R[:, 2][:, None, None]
+        e3i = eye[2][None, :, None]
+        e3k = eye[2][None, None, :]
+        dH = (
+            h * (eye / Rn**3 - 3.0 * Ri * Rk / Rn**5)
+            + e3i * Rk / Rn**3
+            - (eye * R3 + Ri * e3k) / Rn**3
+            + 3.0 * Ri * R3 * Rk / Rn**5
+        )
+        kern = S_r - S_R + 2.0 * h * dH * dsign[None, None, :]
+        out += kern @ f
+    return out / (8.0 * np.pi * mu)

@@ -158,7 +158,8 @@ class GGEMSolver:
         return np.vstack([s, up, down]), np.vstack([forces, forces[lo], forces[hi]])
 
     # ------------------------------------------------------------- public
-    def parts(self, sources, forces, points, include_self: bool = False, weights=None) -> GGEMParts:
+    def parts(self, sources, forces, points, include_self: bool = False, weights=None,
+              boundary_velocity=None) -> GGEMParts:
         """Local and global velocities at ``points`` separately.
 
         Parameters
@@ -174,6 +175,11 @@ class GGEMSolver:
             is always included.
         weights : (n,) array, optional
             Quadrature weights (areas): the point forces are ``forces * weights``.
+        boundary_velocity : callable, optional
+            ``f(x)`` with ``x`` of shape ``(k, 3)`` returning ``(k, 3)``: the total
+            disturbance velocity to impose on the Dirichlet (wall, inlet) DOFs,
+            ``u_g = f − u_l`` there.  Default zero (no-slip).  Tests use it to put an
+            exact solution on a truncated domain's far walls.
 
         Returns
         -------
@@ -208,6 +214,8 @@ class GGEMSolver:
         # Wall/inlet DOFs are never sources, so no self pair can occur there.
         ub = local_velocity(src, frc, self._bc_points, self.alpha, self.cutoff, self.mu,
                             False, tree)
+        if boundary_velocity is not None:
+            ub = ub - np.asarray(boundary_velocity(self._bc_points), dtype=float)
         dirichlet = np.zeros(self.op.n_u)
         dirichlet[self._bc_dofs] = -ub[self._bc_inv, self._bc_comp]
         t["boundary"] = time.perf_counter() - t0
@@ -226,12 +234,14 @@ class GGEMSolver:
         t["evaluate"] = time.perf_counter() - t0
         return GGEMParts(ul, ug, inside, t, int(sol.iterations))
 
-    def velocity(self, sources, forces, points, include_self: bool = False, weights=None):
+    def velocity(self, sources, forces, points, include_self: bool = False, weights=None,
+                 boundary_velocity=None):
         """Disturbance velocity ``u_l + u_g`` at ``points``, ``(m, 3)``.
 
         Same parameters as :meth:`parts`.  Rows of targets outside the mesh are NaN.
         """
-        return self.parts(sources, forces, points, include_self, weights).total
+        return self.parts(sources, forces, points, include_self, weights,
+                          boundary_velocity).total
 
     def velocity_from_traction(self, surface_points, traction, area_weights, points,
                                include_self: bool = False):

@@ -45,6 +45,7 @@ from __future__ import annotations
 import ducc0
 import numpy as np
 from capsort.geometry.surface import SphericalGrid
+from scipy.special import erfc
 
 __all__ = ["SingleLayer", "stokeslet_sum"]
 
@@ -143,21 +144,24 @@ class SingleLayer:
         z = -s0 * xr.ravel() + c0 * zr.ravel()
         ring_theta = np.arccos(np.clip(z, -1.0, 1.0)).ravel()
         ring_phi0 = np.mod(np.arctan2(y, x), 2.0 * np.pi).ravel()
-        nring = ring_theta.size
-        # The rotated nodes phi' and -phi' share their colatitude (mirror y -> -y), so
-        # the Legendre sums are computed once per unique colatitude and reused.
-        b = np.arange(self.n_rot_phi)
-        b_unique = np.minimum(b, (self.n_rot_phi - b) % self.n_rot_phi)
-        ub = np.unique(b_unique)
-        pos = np.searchsorted(ub, b_unique)
-        i_idx, a_idx, b_idx = np.meshgrid(np.arange(self.ntheta), np.arange(self.n_rot_theta),
-                                          pos, indexing="ij")
-        self._leg_index = ((i_idx * self.n_rot_theta + a_idx) * ub.size + b_idx).ravel()
-        th3 = ring_theta.reshape(self.ntheta, self.n_rot_theta, self.n_rot_phi)
+        # The rotated nodes phi' and -phi' share their colatitude (mirror y -> -y): the
+        # Legendre sums are computed once per unique colatitude and synthesised twice,
+        # with phi0 and -phi0, straight into the two destination rings (no gather).
+        nb = self.n_rot_phi
+        ub = np.arange(nb // 2 + 1)
+        mirror = (nb - ub) % nb
+        th3 = ring_theta.reshape(self.ntheta, self.n_rot_theta, nb)
+        ph3 = ring_phi0.reshape(self.ntheta, self.n_rot_theta, nb)
+        ring_id = np.arange(th3.size).reshape(th3.shape)
         self._leg_theta = np.ascontiguousarray(th3[:, :, ub].ravel())
-        self._ring_phi0 = np.ascontiguousarray(ring_phi0)
-        self._ring_nphi = np.full(nring, self.nphi, dtype=np.uintp)
-        self._ring_start = (np.arange(nring, dtype=np.uintp) * self.nphi).astype(np.uintp)
+        self._passes = []
+        for bsel in (ub, mirror):
+            self._passes.append((
+                np.ascontiguousarray(ph3[:, :, bsel].ravel()),
+                (ring_id[:, :, bsel].ravel() * self.nphi).astype(np.uintp),
+            ))
+        self._ring_nphi = np.full(self._leg_theta.size, self.nphi, dtype=np.uintp)
+        self._npix = th3.size * self.nphi
         self.n_rot = self.n_rot_theta * self.n_rot_phi
 
     def rotated_values(self, alm: np.ndarray) -> np.ndarray:
@@ -177,19 +181,19 @@ class SingleLayer:
         nf = alm.shape[0]
         # Legendre sums L_m(theta_k) = sum_l lambda_lm(theta_k) a_lm at unique colatitudes,
         # then one ring synthesis (FFT) per rotated node covering the whole target ring.
-        leg = np.stack([
-            ducc0.sht.alm2leg(alm=a[None], lmax=self.p, theta=self._leg_theta, spin=0,
-                              nthreads=self.nthreads)[0]
-            for a in alm
-        ])
-        leg = np.ascontiguousarray(leg[:, self._leg_index, :])
-        out = ducc0.sht.leg2map(leg=leg, nphi=self._ring_nphi, phi0=self._ring_phi0,
-                                ringstart=self._ring_start, nthreads=self.nthreads)
+        leg = np.empty((nf, self._leg_theta.size, self.p + 1), dtype=np.complex128)
+        for c in range(nf):
+            ducc0.sht.alm2leg(alm=alm[c:c + 1], lmax=self.p, theta=self._leg_theta, spin=0,
+                              nthreads=self.nthreads, leg=leg[c:c + 1])
+        out = np.empty((nf, self._npix))
+        for phi0, start in self._passes:
+            ducc0.sht.leg2map(leg=leg, nphi=self._ring_nphi, phi0=phi0, ringstart=start,
+                              nthreads=self.nthreads, map=out)
         return out.reshape(nf, self.ntheta, self.n_rot, self.nphi)
 
     # -- evaluation -------------------------------------------------------
     def on_grid(self, X: np.ndarray, jac: np.ndarray, traction: np.ndarray,
-                X_alm: np.ndarray | None = None) -> np.ndarray:
+                X_alm: np.ndarray | None = None, alpha: float | None = None) -> np.ndarray:
         """Single layer at the grid nodes from raw grid arrays.
 
         Parameters
@@ -202,6 +206,9 @@ class SingleLayer:
             Load on the fluid per unit area.
         X_alm : (3, nalm) complex array, optional
             Coefficients of ``X`` if already known (saves three analyses).
+        alpha : float, optional
+            If given, use the screened GGEM local kernel of splitting parameter
+            ``alpha`` instead of the Oseen tensor (see :meth:`on_surface`).
 
         Returns
         -------
@@ -222,17 +229,32 @@ class SingleLayer:
         ry = X[1][:, None, :] - vals[1]
         rz = X[2][:, None, :] - vals[2]
         hx, hy, hz = vals[3], vals[4], vals[5]
-        inv = 1.0 / np.sqrt(rx * rx + ry * ry + rz * rz)
-        winv = w * inv
-        rh = (rx * hx + ry * hy + rz * hz) * winv * inv * inv
+        r2 = rx * rx + ry * ry + rz * rz
+        inv = 1.0 / np.sqrt(r2)
+        if alpha is None:
+            # S.h = h / r + r (r.h) / r^3
+            winv = w * inv
+            rh = (rx * hx + ry * hy + rz * hz) * winv * inv * inv
+        else:
+            # G_l: (I + rr/r^2) erfc(a r)/r - (I - rr/r^2) (2a/sqrt(pi)) exp(-a^2 r^2)
+            A = erfc(alpha * r2 * inv) * inv
+            B = (2.0 * alpha / np.sqrt(np.pi)) * np.exp(-alpha * alpha * r2)
+            winv = w * (A - B)
+            rh = (rx * hx + ry * hy + rz * hz) * (w * (A + B) * inv * inv)
         u = np.empty_like(X)
         u[0] = np.einsum("ikj,ikj->ij", hx, winv) + np.einsum("ikj,ikj->ij", rx, rh)
         u[1] = np.einsum("ikj,ikj->ij", hy, winv) + np.einsum("ikj,ikj->ij", ry, rh)
         u[2] = np.einsum("ikj,ikj->ij", hz, winv) + np.einsum("ikj,ikj->ij", rz, rh)
         return u * _INV_8PI
 
-    def on_surface(self, surface, traction: np.ndarray) -> np.ndarray:
+    def on_surface(self, surface, traction: np.ndarray, alpha: float | None = None) -> np.ndarray:
         """Single-layer velocity at the surface's grid nodes (singular quadrature).
+
+        With ``alpha`` the Oseen tensor is replaced by the GGEM local kernel
+        (DESIGN §5, Hernández-Ortiz et al. 2007)
+        ``G_l = (I + r̂r̂) erfc(alpha r)/r − (I − r̂r̂)(2 alpha/√pi) exp(−alpha² r²)``
+        (same ``1/r`` singularity, handled by the same rotated rule; the
+        remainder ``Oseen − G_l`` is smooth and belongs to the global solve).
 
         Parameters
         ----------
@@ -247,7 +269,8 @@ class SingleLayer:
             ``(1/8pi) int S . f dA`` at every node, viscosity 1 (divide by Ca or mu).
         """
         _check_degree(surface, self.p)
-        return self.on_grid(surface.grid, surface.jacobian, traction, X_alm=surface.coeffs)
+        return self.on_grid(surface.grid, surface.jacobian, traction, X_alm=surface.coeffs,
+                            alpha=alpha)
 
     def at_points(self, surface, traction: np.ndarray, points: np.ndarray) -> np.ndarray:
         """Single-layer velocity at arbitrary points off the surface (smooth quadrature).

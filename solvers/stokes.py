@@ -51,7 +51,7 @@ log = logging.getLogger(__name__)
 #: ``method="auto"`` uses the direct solver up to this many condensed unknowns and
 #: MINRES above (see benchmarks/bench_stokes.py and its README section: beyond
 #: this size the LU fill-in makes the factorisation slow and memory hungry).
-DIRECT_MAX_UNKNOWNS = 150_000
+DIRECT_MAX_UNKNOWNS = 12_000
 
 
 @dataclass
@@ -355,10 +355,11 @@ class StokesOperator:
         self._M = spla.LinearOperator((n, n), matvec=apply, dtype=float)
 
     def _factorise(self):
-        # Symmetric structure: a minimum-degree ordering of A + A^T with a relaxed
-        # diagonal pivot threshold keeps the fill far below COLAMD's for FE matrices;
-        # off-diagonal pivots are still taken where the pressure diagonal is zero.
-        self._lu = spla.splu(self.K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
+        # SuperLU with COLAMD and the symmetric mode (diagonal pivots preferred,
+        # threshold 0.01 so the zero pressure diagonal still gets off-diagonal
+        # pivots) gave the least fill among SuperLU's orderings on duct meshes
+        # (9.5e6 vs 1.9e7 for MMD(A+A^T) at 9k unknowns).
+        self._lu = spla.splu(self.K.tocsc(), permc_spec="COLAMD", diag_pivot_thresh=0.01,
                              options={"SymmetricMode": True})
 
     # ------------------------------------------------------------------ solve
@@ -442,19 +443,20 @@ class StokesOperator:
         def cb(_):
             count[0] += 1
 
-        tol = self.rtol
+        # MINRES stops on its estimate of the preconditioned residual, which on
+        # these systems runs ~100-300x below the Euclidean one: ask it for two more
+        # digits than needed, check the true residual, and restart from the current
+        # iterate (with a tighter target) only if that was not enough.
+        factor = 1e-2
         for _ in range(max_restarts):
             r = rhs - self.K @ x
-            rel = np.linalg.norm(r) / bnorm
-            if rel <= self.rtol:
+            rnorm = np.linalg.norm(r)
+            if rnorm <= self.rtol * bnorm:
                 break
-            # Solve for the correction; MINRES' estimate is in the preconditioned
-            # norm, so ask for a bit more than needed relative to the current residual.
-            dx, _info = spla.minres(self.K, r, M=self._M, rtol=min(0.5, tol * bnorm
-                                                                    / np.linalg.norm(r)),
-                                    maxiter=2000, callback=cb)
+            target = min(0.5, factor * self.rtol * bnorm / rnorm)
+            dx, _info = spla.minres(self.K, r, M=self._M, rtol=target, maxiter=5000, callback=cb)
             x = x + dx
-            tol *= 0.3
+            factor *= 0.1
         return x, count[0]
 
     # ------------------------------------------------------------- evaluation

@@ -13,6 +13,7 @@ the bounds hold whatever sizes gmsh picked, and they are O(h²/r²).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -83,6 +84,12 @@ def assert_groups_partition_boundary(mesh: DomainMesh, periodic_z: float | None 
     rest = np.array(sorted(bnd - named), dtype=np.int64).reshape(-1, 3)
     if periodic_z is None:
         assert len(rest) == 0, f"{len(rest)} boundary facets in no group"
+        # Outward orientation: the divergence theorem V = (1/3) sum x.n dA holds.
+        tri = np.concatenate([mesh.boundaries[k] for k in groups])
+        p = mesh.points[tri]
+        n_da = 0.5 * np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        flux = np.einsum("ij,ij->", p.mean(axis=1), n_da) / 3
+        assert flux == pytest.approx(mesh.volume(), rel=1e-12)
     else:
         z = mesh.points[rest][:, :, 2]
         assert len(rest) > 0
@@ -129,6 +136,9 @@ def test_duct_volume_areas_and_groups(duct):
     assert duct.boundary_area("inlet") == pytest.approx(W * H, rel=1e-12)
     assert duct.boundary_area("outlet") == pytest.approx(W * H, rel=1e-12)
     assert duct.boundary_area("wall") == pytest.approx(2 * (W + H) * L, rel=1e-12)
+    p = duct.points[duct.boundaries["inlet"]]
+    normals = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    assert np.all(normals[:, 0] < 0) and np.allclose(normals[:, 1:], 0)  # outward = -x
     x = duct.points[:, 0]
     assert np.allclose(duct.points[duct.boundaries["inlet"]][..., 0], -L / 2)
     assert np.allclose(duct.points[duct.boundaries["outlet"]][..., 0], L / 2)
@@ -173,18 +183,19 @@ def test_box_all_walls_and_named_faces():
 
 
 def test_box_refinement_plane_and_ball():
-    h, h_fine = 0.5, 0.1
-    m = build_box([-2, -2, 0], [2, 2, 2], h=h, refine_near_plane=("z-", h_fine, 0.3),
-                  refine_ball=([1.0, 1.0, 1.5], 0.3, 0.08))
-    assert m.volume() == pytest.approx(32.0, rel=1e-12)
+    h, h_fine = 0.4, 0.1
+    m = build_box([-1, -1, 0], [1, 1, 1.5], h=h, refine_near_plane=("z-", h_fine, 0.2),
+                  refine_ball=([0.5, 0.5, 1.0], 0.2, 0.08))
+    assert m.volume() == pytest.approx(6.0, rel=1e-12)
     assert signed_volumes(m).min() > 0
     sk = m.to_skfem()
     e = sk.edges.T
     mid = 0.5 * (m.points[e[:, 0]] + m.points[e[:, 1]])
     length = np.linalg.norm(m.points[e[:, 0]] - m.points[e[:, 1]], axis=1)
-    near = length[mid[:, 2] < 0.2].mean()
-    ball = length[np.linalg.norm(mid - [1.0, 1.0, 1.5], axis=1) < 0.2].mean()
-    far = length[(mid[:, 2] > 1.2) & (np.linalg.norm(mid - [1.0, 1.0, 1.5], axis=1) > 1.5)].mean()
+    to_ball = np.linalg.norm(mid - [0.5, 0.5, 1.0], axis=1)
+    near = length[mid[:, 2] < 0.15].mean()
+    ball = length[to_ball < 0.15].mean()
+    far = length[(mid[:, 2] > 0.9) & (to_ball > 1.0)].mean()
     # gmsh edges are ~1-1.5 times the target size.
     assert near < 1.6 * h_fine
     assert ball < 1.6 * 0.08
@@ -194,6 +205,8 @@ def test_box_refinement_plane_and_ball():
 def test_builds_are_deterministic_and_leave_gmsh_clean():
     import gmsh
 
+    if gmsh.isInitialized():  # left over by some other code in this process
+        gmsh.finalize()
     a = build_box([0, 0, 0], [1, 1, 1], h=0.25, refine_ball=([0.5, 0.5, 0.5], 0.2, 0.1))
     b = build_box([0, 0, 0], [1, 1, 1], h=0.25, refine_ball=([0.5, 0.5, 0.5], 0.2, 0.1))
     np.testing.assert_array_equal(a.points, b.points)
@@ -251,6 +264,9 @@ def test_default_device_refinement_follows_capsule_path(device_default):
     x, y = mid[:, 0], np.abs(mid[:, 1])
     corridor = length[(x < -5) & (y < 2.0)].mean()
     gap = length[(np.abs(x) < 0.5) & (y > 2.2) & (y < 3.8)].mean()
+    # Approach to the gaps, refined only by the distance to the obstacle.
+    approach = length[(x > -2.0) & (x < -1.0) & (y > 2.8) & (y < 3.6)].mean()
+    assert approach < 1.5 * 0.25
     outside = length[(x < -7) & (y > 3.6)].mean()
     far_diffuser = length[x > 10].mean()
     assert corridor < 1.5 * 0.25 and gap < 1.5 * 0.25
@@ -276,7 +292,7 @@ def test_device_variants_volume(kw):
         assert -1e-9 <= excess <= area * chord**2 / (8 * r_min)
         # The obstacle reaches upstream to x = -r*xi (its nodes lie on the ellipse).
         wall = m.points[np.unique(m.boundaries["wall"])]
-        inside = wall[np.abs(wall[:, 1]) < 2.0 - 1e-9]
+        inside = wall[(np.abs(wall[:, 1]) < 2.0 - 1e-9) & (np.abs(wall[:, 2]) < 2.0 - 1e-9)]
         upstream = inside[inside[:, 0] < -1e-9]
         assert -2.0 * xi - 1e-9 <= upstream[:, 0].min() <= -2.0 * xi + chord
     assert m.boundary_area("inlet") == pytest.approx(32.0, rel=1e-12)
@@ -287,6 +303,10 @@ def test_device_variants_volume(kw):
 
 def test_device_periodic(device_periodic):
     m = device_periodic
+    again = build_device(z_periodic=True, **COARSE)  # deterministic build
+    np.testing.assert_array_equal(m.points, again.points)
+    np.testing.assert_array_equal(m.tets, again.tets)
+    np.testing.assert_array_equal(m.periodic, again.periodic)
     H = 4.0
     assert_periodic_pairs(m, H)
     assert_groups_partition_boundary(m, periodic_z=H)
@@ -362,6 +382,7 @@ def test_cached_mesh_identical_and_keyed(tmp_path, monkeypatch):
     files = list(tmp_path.glob("*.npz"))
     assert len(files) == 1
 
+    @functools.wraps(box_module.build_duct)
     def no_rebuild(**kw):
         raise AssertionError("cache miss")
 
@@ -379,6 +400,11 @@ def test_cached_mesh_identical_and_keyed(tmp_path, monkeypatch):
     assert cache_key("duct", params) != cache_key("box", {"lower": [0, 0, 0], "upper": [1, 1, 1]})
     with pytest.raises(ValueError, match="unknown parameter 'hh'"):
         cache_key("duct", {"hh": 1})
+    box_params = {"lower": (0, 0, 0), "upper": [1.0, 1.0, 1.0], "h": 0.5}
+    b1 = cached_mesh("box", box_params, cache_dir=tmp_path)
+    b2 = cached_mesh("box", b1.params, cache_dir=tmp_path)  # tuples/lists hash alike
+    np.testing.assert_array_equal(b1.tets, b2.tets)
+    assert len(list(tmp_path.glob("box-*.npz"))) == 1
 
 
 def test_cached_mesh_periodic_env_dir_and_corrupt_entry(tmp_path, monkeypatch):
@@ -396,8 +422,8 @@ def test_cached_mesh_periodic_env_dir_and_corrupt_entry(tmp_path, monkeypatch):
 
 
 # --------------------------------------------------------------------------- user mesh files
-def write_box_msh(path, groups=("inlet", "outlet", "wall"), version=4.1):
-    """A 2 x 1 x 1 box: inlet x = 0, outlet x = 2, the rest wall."""
+def write_box_msh(path, groups=("inlet", "outlet", "wall"), version=4.1, n_wall=5, order=1):
+    """A 2 x 1 x 1 box: inlet x = 0, outlet x = 2, the rest (``n_wall`` faces) wall."""
     with gmsh_session("writer") as gmsh:
         vol = gmsh.model.occ.addBox(0, 0, 0, 2, 1, 1)
         gmsh.model.occ.synchronize()
@@ -406,20 +432,25 @@ def write_box_msh(path, groups=("inlet", "outlet", "wall"), version=4.1):
             c = gmsh.model.occ.getCenterOfMass(2, tag)
             key = "inlet" if abs(c[0]) < 1e-9 else "outlet" if abs(c[0] - 2) < 1e-9 else "wall"
             faces.setdefault(key, []).append(tag)
+        faces["wall"] = faces["wall"][:n_wall]
         for name in groups:
             gmsh.model.addPhysicalGroup(2, faces[name], name=name)
         gmsh.model.addPhysicalGroup(3, [vol], name="fluid")
         gmsh.option.setNumber("Mesh.MeshSizeMax", 0.3)
         gmsh.option.setNumber("Mesh.MshFileVersion", version)
         gmsh.model.mesh.generate(3)
+        if order > 1:
+            gmsh.model.mesh.setOrder(order)
         gmsh.write(str(path))
 
 
-@pytest.mark.parametrize("version", [2.2, 4.1])
-def test_load_mesh_file_roundtrip(tmp_path, version):
+@pytest.mark.parametrize("version, order", [(2.2, 1), (4.1, 1), (4.1, 2)])
+def test_load_mesh_file_roundtrip(tmp_path, version, order):
     path = tmp_path / "box.msh"
-    write_box_msh(path, version=version)
+    write_box_msh(path, version=version, order=order)
     m = load_mesh_file(path)
+    # Quadratic files are reduced to their corner nodes (every node is a tet vertex).
+    np.testing.assert_array_equal(np.unique(m.tets), np.arange(m.n_points))
     assert m.volume() == pytest.approx(2.0, rel=1e-12)
     assert m.boundary_area("inlet") == pytest.approx(1.0, rel=1e-12)
     assert m.boundary_area("outlet") == pytest.approx(1.0, rel=1e-12)
@@ -439,6 +470,10 @@ def test_load_mesh_file_errors(tmp_path):
         load_mesh_file(missing)
     with pytest.raises(FileNotFoundError, match="nowhere.msh"):
         load_mesh_file(tmp_path / "nowhere.msh")
+    open_side = tmp_path / "open_side.msh"
+    write_box_msh(open_side, n_wall=3)
+    with pytest.raises(ValueError, match="open_side.msh: .* boundary triangles belong to no"):
+        load_mesh_file(open_side)
     garbage = tmp_path / "garbage.msh"
     garbage.write_text("this is not a mesh\n")
     with pytest.raises(ValueError, match="garbage.msh"):

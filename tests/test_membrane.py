@@ -160,6 +160,20 @@ def test_zero_load_for_reference_and_rigid_motions(Cb):
         assert abs(m.energy(s)) < 1e-12
 
 
+@pytest.mark.parametrize("Cb", [0.0, 0.05])
+def test_load_is_force_and_torque_free(Cb):
+    # discrete energy invariant under translation and rotation => Σ f dA = 0, Σ x×f dA = 0
+    p = 12
+    g = SphericalGrid(p)
+    rng = np.random.default_rng(11)
+    s = CapsuleSurface.from_grid(ellipsoid(p, (1.3, 0.9, 0.8)).grid
+                                 + 0.05 * smooth_field(g, rng), p)
+    f, w = Membrane(sphere(p), Cb=Cb).load(s), s.weights()
+    assert np.abs(f).max() > 1.0
+    assert np.abs(np.sum(f * w, axis=(1, 2))).max() < 1e-12
+    assert np.abs(np.sum(np.cross(s.grid, f, axis=0) * w, axis=(1, 2))).max() < 1e-12
+
+
 def test_load_converges_spectrally_for_ellipsoidal_stretch():
     # reference sphere, current shape a smooth non-affine deformation of it
     def shape(p):
@@ -181,6 +195,54 @@ def test_load_converges_spectrally_for_ellipsoidal_stretch():
     errs = [np.abs(load_at(p) - ref).max() for p in (8, 16, 24)]
     assert errs[0] > 30 * errs[1] > 3000 * errs[2]
     assert errs[2] < 5e-5
+
+
+def tension_tensor(ref, s, law, C):
+    """Cauchy tension tensor T = T^{αβ} x_α x_β (3×3 field), T^{αβ} = (2/Js) ∂W/∂g_αβ."""
+    A, B, a, b = ref.x_theta, ref.x_phi_scaled, s.x_theta, s.x_phi_scaled
+
+    def d(u, v):
+        return np.sum(u * v, 0)
+
+    G11, G12, G22, g11, g12, g22 = d(A, A), d(A, B), d(B, B), d(a, a), d(a, b), d(b, b)
+    dG, dg = G11 * G22 - G12**2, g11 * g22 - g12**2
+    I1 = (G22 * g11 - 2 * G12 * g12 + G11 * g22) / dG - 2
+    Js2 = dg / dG
+    if law == "neo_hookean":
+        W1, W2 = 0.5 + 0 * I1, -0.5 / Js2**2
+    else:
+        W1, W2 = 0.5 * (I1 + 1), 0.5 * (C * (Js2 - 1) - 1)
+    Gi = np.array([[G22, -G12], [-G12, G11]]) / dG
+    gi = np.array([[g22, -g12], [-g12, g11]]) / dg
+    Tab = (2 / np.sqrt(Js2)) * (W1 * Gi + W2 * Js2 * gi)
+    t = (a, b)
+    return sum(Tab[i, j] * t[i][:, None] * t[j][None, :] for i in range(2) for j in range(2))
+
+
+@pytest.mark.parametrize("law", ["neo_hookean", "skalak"])
+def test_load_equals_strong_form_divergence_of_tensions(law):
+    # independent of the energy route: f = ∇_s·T (Skalak 1973 tensions), T from W directly.
+    # observed max |f - ∇_s·T|: NH 1.9e-3 (p=16), 1.3e-5 (p=24); Skalak 1.3e-4, 3.8e-7 (|f|~2.4)
+    def shape(p):
+        x, y, z = ellipsoid(p, (1.2, 0.9, 0.93)).grid
+        return CapsuleSurface.from_grid(np.stack([x + 0.1 * y * y, y, z + 0.05 * x * y]), p)
+
+    errs = []
+    for p in (16, 24):
+        ref, s = sphere(p), shape(p)
+        m = Membrane(ref, law=law, skalak_C=2.0)
+        T = tension_tensor(ref, s, law, 2.0)
+        div = np.stack([sum(surface_gradient(s, T[i, j])[i] for i in range(3)) for j in range(3)])
+        errs.append(np.abs(m.load(s) - div).max())
+        # the principal values of T are the API's principal tensions: compare the two
+        # invariants of the (rank-2, tangential) tensor, tr T = τ1 + τ2 and
+        # ½(tr² T − tr T²) = τ1 τ2
+        t1, t2 = m.tensions(s)
+        trT = np.einsum("ii...->...", T)
+        trT2 = np.einsum("ij...,ji...->...", T, T)
+        np.testing.assert_allclose(trT, t1 + t2, atol=1e-12)
+        np.testing.assert_allclose(0.5 * (trT**2 - trT2), t1 * t2, atol=1e-12)
+    assert errs[0] > 50 * errs[1] and errs[1] < 1e-4
 
 
 def test_bending_zero_for_reference_sphere_and_inflation_formula():

@@ -103,20 +103,35 @@ def test_stretched_capsule_relaxes():
 
 
 def test_shear_Ca0075_default():
-    """Ca = 0.075 at p = 12 to t = 3 (steady to 2e-4): D within 3 % of 0.152."""
-    r = run_shear(0.075, p=12, t_end=3.0, sample_dt=0.1)
+    """Ca = 0.075 at p = 8 for 10 shear times: steady D within 3 % of 0.152, tank-treading
+    with volume drift < 1e-4.
+
+    Measured: D(t=3) = 0.15483 at p = 8 and 0.15482 at p = 12 (1.9 % above the
+    reference, converged in p to 1e-4); volume drift 4e-6 at t = 3.
+    """
+    r = run_shear(0.075, p=8, t_end=10.0, sample_dt=0.1)
     assert r.status == "done"
     assert abs(r.taylor_D[-1] / 0.152 - 1) < 0.03, r.taylor_D[-1]
-    # tank-treading orientation: inclination between 0 and 45 degrees
-    assert 20.0 < r.inclination[-1] < 45.0
-    assert r.volume_drift < 1e-3
-    assert np.abs(r.centroid).max() < 1e-8  # symmetric flow: the capsule does not drift
+    # tank-treading orientation: inclination between 0 and 45 degrees (measured 36.7)
+    assert 30.0 < r.inclination[-1] < 40.0
+    assert r.volume_drift < 1e-4
+    # steady: D changes by < 1e-4 over the last 5 shear times
+    assert np.ptp(r.taylor_D[r.t >= 5.0]) < 1e-4
+    assert np.abs(r.centroid).max() < 1e-6  # symmetric flow: no drift (measured 4e-8)
+
+
+def test_shear_small_deformation_Ca001_short():
+    """D = (25/12) Ca at Ca = 0.01 within 3 %: steady after ~0.3 shear times at this Ca,
+    so t = 1 suffices (measured D = 0.020840 vs 0.020833 at p = 8)."""
+    r = run_shear(0.01, p=8, t_end=1.0, sample_dt=0.1)
+    assert abs(r.taylor_D[-1] / (25 / 12 * 0.01) - 1) < 0.03, r.taylor_D[-1]
+    assert abs(r.inclination[-1] - 45.0) < 2.0  # small deformation: 45 degrees
 
 
 @pytest.mark.slow
 def test_shear_small_deformation_Ca001():
-    """D = (25/12) Ca at Ca = 0.01 within 3 % (stiff: the step is stability limited)."""
-    r = run_shear(0.01, p=12, t_end=3.0, sample_dt=0.1)
+    """D = (25/12) Ca at Ca = 0.01 within 3 % at p = 12 (stiff: stability-limited step)."""
+    r = run_shear(0.01, p=12, t_end=2.0, sample_dt=0.1)
     assert abs(r.taylor_D[-1] / (25 / 12 * 0.01) - 1) < 0.03, r.taylor_D[-1]
 
 

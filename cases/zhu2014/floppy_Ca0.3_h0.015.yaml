@@ -1,0 +1,24 @@
+# Zhu, Rorai, Mitra & Brandt, Soft Matter 10 (2014) 7705 (arXiv:1402.6851), DESIGN.md section 6.
+# The sorting device: duct 8 x 4, semicircular obstacle of radius 2 at the junction, 45-degree
+# diffuser; lengths in capsule radii, times in a/U (U: mean inlet velocity), Ca = mu U / Gs.
+# Floppy capsule (Ca = 0.3) released 0.015 above the mid-plane: exits more than a diameter from the stiff one.
+scene:
+  kind: device
+  duct_width: 8.0
+  duct_height: 4.0
+  z_periodic: false
+  inlet_length: 12.0
+  obstacle: {shape: semicircle, radius: 2.0, stretch: 1.0}
+  diffuser: {angle_deg: 45.0, length: 12.0}
+  mesh: {h_max: 0.8, h_min: 0.25, refine_halfwidth: 2.5}
+capsule:
+  Ca: 0.3
+  Cb: 0.01
+  law: neo_hookean
+  shape: sphere
+  h_ini: 0.015
+numerics:
+  degree: 16
+  t_end: 60.0
+output:
+  snapshot_every: 1.0
