@@ -149,6 +149,7 @@ def main(argv=None):
     ap.add_argument("--rtol", type=float, default=1e-5)
     ap.add_argument("--nthreads", type=int, default=1)
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
+    ap.add_argument("--name", default="bench_shear", help="stem of the output files")
     ap.add_argument("--sl-p", type=int, nargs="*", default=[8, 12, 16, 24],
                     help="degrees for the single-layer cost table (empty: skip)")
     a = ap.parse_args(argv)
@@ -160,11 +161,11 @@ def main(argv=None):
                 settings=f"t_end={a.t_end}, steady_tol={a.steady_tol}, rtol={a.rtol}, "
                          f"nthreads={a.nthreads}, method=bs23, law=neo_hookean, Cb=0",
                 total_wall_s=time.time() - t0)
-    _write_atomic(a.out / "bench_shear.json",
+    _write_atomic(a.out / f"{a.name}.json",
                   json.dumps(dict(meta=meta, rows=rows, single_layer=sl_rows), indent=2))
-    _write_atomic(a.out / "bench_shear.md",
+    _write_atomic(a.out / f"{a.name}.md",
                   markdown(rows, meta) + (markdown_single_layer(sl_rows) if sl_rows else ""))
-    print(f"wrote {a.out / 'bench_shear.md'}")
+    print(f"wrote {a.out / (a.name + '.md')}")
 
 
 if __name__ == "__main__":

@@ -26,9 +26,12 @@ from __future__ import annotations
 
 import logging
 import time
+from pathlib import Path
 
 import numpy as np
 
+from .capsule_problem import CapsuleProblem, reference_shape
+from .case import default_outlet_station
 from .geometry.surface import CapsuleSurface
 from .solvers.ggem import default_alpha, global_free_velocity
 from .stepping import NumericalTrouble
@@ -51,15 +54,29 @@ class BoundedVelocity:
         Capillary number ``μU/Gs``.
     """
 
-    def __init__(self, flow, ggem, single_layer, Ca: float):
+    def __init__(self, flow, ggem, single_layer, Ca: float, source_degree: int | None = None):
         self.flow = flow
         self.ggem = ggem
         self.sl = single_layer
         self.Ca = float(Ca)
+        # The point forces of the GGEM split sit on the grid of this degree (default
+        # 2p): the split is exact for any quadrature in free space, but the local
+        # velocity imposed on walls close to the membrane needs sources finer than the
+        # wall distance, and the smoothed force a grid finer than 1/alpha.
+        self.source_degree = int(source_degree or 2 * single_layer.p)
         self.timings = {"single_layer": 0.0, "global_free": 0.0, "ggem": 0.0,
                         "undisturbed": 0.0}
         self.calls = 0
         self.last_parts = None
+
+    def sources(self, surf: CapsuleSurface, traction: np.ndarray):
+        """Point forces ``F_j = f_j w_j`` (n, 3) at the source grid nodes ``y_j`` (n, 3)."""
+        q = self.source_degree
+        if q == surf.p:
+            return surf.points(), (traction * surf.weights()).reshape(3, -1).T
+        fine = surf.upsample(q)
+        f_fine = surf.sgrid.upsample(np.asarray(traction, dtype=float), q)
+        return fine.points(), (f_fine * fine.weights()).reshape(3, -1).T
 
     def __call__(self, surf: CapsuleSurface, traction: np.ndarray) -> np.ndarray:
         """Node velocities ``(3, ntheta, nphi)``; raises NumericalTrouble off the mesh."""
@@ -69,10 +86,10 @@ class BoundedVelocity:
         t0 = time.perf_counter()
         u_sl = self.sl.on_surface(surf, traction).reshape(3, -1).T
         t1 = time.perf_counter()
-        F = (traction * surf.weights()).reshape(3, -1).T
-        u_gf = global_free_velocity(X, F, X, self.ggem.alpha)
+        Y, F = self.sources(surf, traction)
+        u_gf = global_free_velocity(Y, F, X, self.ggem.alpha)
         t2 = time.perf_counter()
-        parts = self.ggem.parts(X, F, X, include_self=False)
+        parts = self.ggem.parts(Y, F, X, include_self=False)
         t3 = time.perf_counter()
         u_inf, inside = self.flow.evaluate(X)
         t4 = time.perf_counter()
@@ -86,11 +103,14 @@ class BoundedVelocity:
         out = ~(inside & parts.inside)
         if np.any(out):
             k = int(np.argmax(out))
-            raise NumericalTrouble(
-                f"{int(out.sum())} membrane node(s) left the fluid domain (crossed a wall), "
-                f"first at {np.round(X[k], 3).tolist()}", 0.0, None)
+            raise LeftDomain(f"{int(out.sum())} membrane node(s) left the fluid domain "
+                             f"(crossed a wall), first at {np.round(X[k], 3).tolist()}")
         u = u_inf + (u_sl - u_gf + parts.global_) / self.Ca
         return u.T.reshape(shape)
+
+
+class LeftDomain(RuntimeError):
+    """Membrane nodes outside the mesh: the capsule crossed a wall or left the domain."""
 
 
 def ggem_parameters(mesh_params: dict, alpha: float | None, cutoff: float | None):
@@ -98,3 +118,287 @@ def ggem_parameters(mesh_params: dict, alpha: float | None, cutoff: float | None
     h = mesh_params.get("h_min") or mesh_params.get("h") or mesh_params.get("h_max")
     a = float(alpha) if alpha is not None else default_alpha(float(h))
     return a, (float(cutoff) if cutoff is not None else 4.0 / a)
+
+
+# --------------------------------------------------------------------------- runs
+STAGNATION_WINDOW = 5.0  # flow times over which a stuck capsule is detected
+STAGNATION_DISTANCE = 0.05  # centroid travel (a) below which it counts as stuck
+
+
+def release_center(case) -> np.ndarray:
+    """Initial centroid: ``capsule.center`` or (inlet + x offset, h_ini, 0)."""
+    c, s = case.capsule, case.scene
+    if c.center is not None:
+        return np.asarray(c.center, dtype=float)
+    if s.kind == "device":
+        x0 = -s.inlet_length + 3.0 if c.x_ini is None else c.x_ini
+    else:
+        x0 = -s.duct_length / 2 + 3.0 if c.x_ini is None else c.x_ini
+    return np.array([x0, c.h_ini, 0.0])
+
+
+class WallDistance:
+    """Distance from points to the nearest no-slip wall, via a KD-tree of wall samples.
+
+    The wall triangles are sampled at their vertices, edge midpoints and
+    centroids, so the distance is exact to within about a third of the wall
+    element size (an upper bound); it is a diagnostic, not used in the physics.
+    """
+
+    def __init__(self, mesh):
+        from scipy.spatial import cKDTree
+
+        tri = mesh.boundaries["wall"]
+        P = mesh.points
+        a, b, c = P[tri[:, 0]], P[tri[:, 1]], P[tri[:, 2]]
+        samples = np.vstack([P[np.unique(tri)], (a + b) / 2, (b + c) / 2, (c + a) / 2,
+                             (a + b + c) / 3])
+        self.tree = cKDTree(samples)
+
+    def __call__(self, points: np.ndarray) -> float:
+        return float(self.tree.query(points)[0].min())
+
+
+class BoundedRun:
+    """One capsule through a meshed scene, from a validated case.
+
+    Builds (or takes from the caches) the mesh, the Stokes operator, the
+    undisturbed flow, the GGEM solver and the singular quadrature, then steps
+    the capsule until the stop rule: the centroid passes the outlet station,
+    ``numerics.t_end``, or stagnation (travel below ``STAGNATION_DISTANCE`` over
+    ``STAGNATION_WINDOW`` flow times, e.g. stuck on the obstacle).
+    """
+
+    SERIES = ("t", "centroid", "velocity", "extent", "area", "volume", "max_tension",
+              "max_energy", "wall_distance", "taylor_D", "inclination", "dt")
+
+    def __init__(self, case):
+        from .scenes import build_mesh, stokes_operator
+        from .solvers.flow import undisturbed_flow
+        from .solvers.hybrid import GGEMSolver
+        from .solvers.single_layer import SingleLayer
+
+        t0 = time.perf_counter()
+        self.case = case
+        c, nm = case.capsule, case.numerics
+        self.mesh = build_mesh(case)
+        self.op = stokes_operator(self.mesh, nm.solver)
+        self.flow = undisturbed_flow(self.op, self.mesh, mean_velocity=1.0)
+        self.alpha, self.cutoff = ggem_parameters(self.mesh.params, nm.ggem_alpha,
+                                                  nm.ggem_cutoff)
+        self.ggem = GGEMSolver(self.op, self.alpha, self.cutoff)
+        self.sl = SingleLayer(nm.degree, nthreads=nm.nthreads)
+        self.velocity = BoundedVelocity(self.flow, self.ggem, self.sl, c.Ca)
+        center = release_center(case)
+        ref = reference_shape(c.shape, nm.degree, c.aspect_ratio, c.axis, center)
+        self.walls = WallDistance(self.mesh)
+        self._check_start(ref)
+
+        mkw = dict(law=c.law, Cb=c.Cb, skalak_C=c.skalak_C, prestress=c.prestress,
+                   upsample=nm.upsample)
+        self.problem = CapsuleProblem(ref, self.velocity, mkw, nm.nthreads)
+        self.reference = ref
+        self.station = default_outlet_station(case.scene)
+        self.setup_s = time.perf_counter() - t0
+        log.info("bounded scene ready in %.1f s: %d FE unknowns, alpha=%.3g, cutoff=%.3g, "
+                 "outlet station x=%.3g", self.setup_s, self.op.n_u + self.op.n_p, self.alpha,
+                 self.cutoff, self.station)
+
+    def _check_start(self, ref: CapsuleSurface) -> None:
+        from .case import CaseError
+
+        X = ref.points()
+        _, inside = self.flow.evaluate(X)
+        if not np.all(inside):
+            raise CaseError(f"capsule: the initial capsule (centre "
+                            f"{np.round(ref.centroid(), 3).tolist()}) is not inside the domain")
+        d = self.walls(X)
+        if d < 0.05:
+            raise CaseError(f"capsule: the initial capsule overlaps a wall (gap {d:.3g} a)")
+
+    # -- diagnostics -----------------------------------------------------------
+    def sample(self, t: float, surf: CapsuleSurface, dt: float) -> dict:
+        """Diagnostics of one state (a row of the time series)."""
+        from .shear import taylor_deformation
+
+        m = self.problem.membrane
+        u = self.problem.last_velocity
+        vel = (np.einsum("kij,ij->k", u, surf.weights()) / surf.area()
+               if u is not None else np.full(3, np.nan))
+        D, inc = taylor_deformation(surf)
+        return dict(t=t, centroid=surf.centroid(), velocity=vel, extent=surf.extent(),
+                    area=surf.area(), volume=surf.volume(), max_tension=m.max_tension(surf),
+                    max_energy=float(np.max(m.energy_density(surf))),
+                    wall_distance=self.walls(surf.points()), taylor_D=D, inclination=inc,
+                    dt=dt)
+
+    # -- the run ----------------------------------------------------------------
+    def run(self, out: Path | None = None, progress_mode: str = "auto",
+            checkpoint: dict | None = None):
+        """Step the capsule to the stop rule; returns a :class:`capsort.runner.RunResult`.
+
+        Parameters
+        ----------
+        out : Path, optional
+            Run directory: checkpoints (``checkpoint.h5``) are written there every
+            ``output.checkpoint_every`` flow times.
+        progress_mode : str
+            See :class:`capsort.progress.Progress`.
+        checkpoint : dict, optional
+            A checkpoint read by :func:`read_checkpoint` to continue from.
+        """
+        from .progress import Progress
+        from .runner import RunResult, surface_snapshot
+        from .stepping import integrate
+
+        nm, outp = self.case.numerics, self.case.output
+        prob = self.problem
+        wall0 = time.perf_counter()
+        if checkpoint is None:
+            series = {k: [] for k in self.SERIES}
+            snaps: list[dict] = []
+            t0, y0, dt0, steps0 = 0.0, self.reference.coeffs, nm.dt, 0
+            for k, v in self.sample(0.0, self.reference, np.nan).items():
+                series[k].append(v)
+            snaps.append(surface_snapshot(0.0, self.reference, prob.membrane))
+            wall_before = 0.0
+        else:
+            series = {k: list(v) for k, v in checkpoint["series"].items()}
+            snaps = checkpoint["snapshots"]
+            t0, y0, dt0 = checkpoint["t"], checkpoint["state"], checkpoint["dt_next"]
+            steps0, wall_before = checkpoint["steps"], checkpoint["wall_time_s"]
+        A0 = self.reference.area()
+        V0 = self.reference.volume()
+        ev = dict(sample=t0 + SAMPLE_DT, snap=t0 + outp.snapshot_every,
+                  ckpt=t0 + outp.checkpoint_every, stop=None, outlet_dy=None, steps=steps0)
+        label = f"{self.case.scene.kind} Ca={self.case.capsule.Ca:g}"
+        bar = Progress(nm.t_end, progress_mode, label=label)
+
+        def record(t, surf, dt):
+            for k, v in self.sample(t, surf, dt).items():
+                series[k].append(v)
+
+        def on_step(t, y, info):
+            ev["steps"] = steps0 + info.step
+            surf = prob.surface(y)
+            c = surf.centroid()
+            prev_t, prev_c = series["t"][-1], series["centroid"][-1]
+            if t >= ev["sample"] - 1e-12 or c[0] >= self.station:
+                record(t, surf, info.dt)
+                ev["sample"] = t + SAMPLE_DT
+            if c[0] >= self.station:
+                s = (self.station - prev_c[0]) / (c[0] - prev_c[0]) if c[0] > prev_c[0] else 1.0
+                ev["outlet_dy"] = float(prev_c[1] + s * (c[1] - prev_c[1]))
+                ev["stop"] = "outlet"
+                snaps.append(surface_snapshot(t, surf, prob.membrane))
+                return True
+            ts = np.asarray(series["t"])
+            if t - ts[0] >= STAGNATION_WINDOW and prev_t > t0:
+                k = int(np.searchsorted(ts, t - STAGNATION_WINDOW))
+                travel = np.linalg.norm(c - np.asarray(series["centroid"][k]))
+                if travel < STAGNATION_DISTANCE:
+                    ev["stop"] = "stagnation"
+                    snaps.append(surface_snapshot(t, surf, prob.membrane))
+                    return True
+            if t >= ev["snap"] - 1e-12:
+                snaps.append(surface_snapshot(t, surf, prob.membrane))
+                ev["snap"] = t + outp.snapshot_every
+            if out is not None and t >= ev["ckpt"] - 1e-12:
+                write_checkpoint(out, t, y, getattr(info, "dt_next", info.dt), ev["steps"],
+                                 series, snaps, wall_before + time.perf_counter() - wall0)
+                ev["ckpt"] = t + outp.checkpoint_every
+            bar.update(t, x=float(c[0]), y=float(c[1]), dt=float(info.dt))
+            return None
+
+        def check(t, y):
+            rel = prob.surface(y).area() / A0 - 1.0
+            if not np.isfinite(rel) or rel > MAX_AREA_CHANGE:
+                raise NumericalTrouble(f"area runaway (A/A0 - 1 = {rel:.3g})", t, y)
+
+        post = None
+        if nm.volume_correction:
+            def post(t, y):
+                y, delta = prob.correct_volume(y, V0)
+                log.debug("volume correction at t=%.4g: delta = %.3e", t, delta)
+                return y
+
+        status, message = "done", None
+        try:
+            integrate(prob.rhs, y0, t0, nm.t_end, method="bs23", dt=dt0 or 1e-3,
+                      dt_max=0.25, rtol=0.0, atol=STEP_TOL, post_step=post, check=check,
+                      callbacks=[on_step])
+        except NumericalTrouble as exc:
+            status, message = "failed", str(exc)
+            log.error("run failed: %s (the last checkpoint is kept)", exc)
+        except LeftDomain as exc:
+            status = "failed"
+            message = f"after t = {series['t'][-1]:.6g}: {exc}"
+            log.error("run failed %s (the last checkpoint is kept)", message)
+        finally:
+            bar.close()
+        wall = wall_before + time.perf_counter() - wall0
+        arr = {k: np.asarray(v) for k, v in series.items()}
+        summary = dict(
+            status=status, stop_reason=ev["stop"] or ("t_end" if status == "done" else "failure"),
+            message=message, steps=ev["steps"], wall_time_s=wall, setup_s=self.setup_s,
+            t_end=float(arr["t"][-1]), outlet_station=self.station, outlet_dy=ev["outlet_dy"],
+            max_tension=float(np.nanmax(arr["max_tension"])),
+            max_energy=float(np.nanmax(arr["max_energy"])),
+            max_area_change=float(np.max(arr["area"] / arr["area"][0] - 1.0)),
+            volume_drift=float(np.max(np.abs(arr["volume"] / arr["volume"][0] - 1.0))),
+            min_wall_distance=float(np.min(arr["wall_distance"])),
+            taylor_D=float(arr["taylor_D"][-1]), inclination_deg=float(arr["inclination"][-1]),
+            scene=self.case.scene.kind, Ca=self.case.capsule.Ca, degree=nm.degree,
+            fe_unknowns=int(self.op.n_u + self.op.n_p), ggem_alpha=self.alpha,
+            ggem_cutoff=self.cutoff, rhs_evaluations=self.velocity.calls,
+            cost_s={k: round(v, 3) for k, v in self.velocity.timings.items()},
+        )
+        if ev["stop"] == "stagnation":
+            summary["status"] = "done"
+            summary["stuck_at"] = arr["centroid"][-1].tolist()
+        return RunResult(arr, summary, out, snaps)
+
+
+SAMPLE_DT = 0.05  # flow times between rows of the time series
+STEP_TOL = 2e-4  # absolute tolerance of the embedded error (coefficients of x, units a)
+MAX_AREA_CHANGE = 5.0  # A/A0 - 1 beyond which the run is stopped as runaway
+
+
+def write_checkpoint(out: Path, t, state, dt_next, steps, series, snaps, wall) -> None:
+    """Write ``checkpoint.h5`` atomically (state, step size, series, snapshots)."""
+    import h5py
+
+    from .output import atomic_path
+
+    with atomic_path(Path(out) / "checkpoint.h5") as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(t=float(t), dt_next=float(dt_next), steps=int(steps),
+                           wall_time_s=float(wall))
+            f.create_dataset("state", data=state)
+            g = f.create_group("series")
+            for k, v in series.items():
+                g.create_dataset(k, data=np.asarray(v))
+            s = f.create_group("snapshots")
+            for i, snap in enumerate(snaps):
+                h = s.create_group(f"{i:06d}")
+                h.attrs["t"] = snap["t"]
+                h.create_dataset("points", data=snap["points"])
+                h.create_dataset("triangles", data=snap["triangles"])
+                for name, val in snap["point_data"].items():
+                    h.create_dataset(f"point_data/{name}", data=val)
+
+
+def read_checkpoint(out: Path) -> dict:
+    """Read a checkpoint written by :func:`write_checkpoint`."""
+    import h5py
+
+    with h5py.File(Path(out) / "checkpoint.h5", "r") as f:
+        ck = {k: f.attrs[k].item() for k in ("t", "dt_next", "steps", "wall_time_s")}
+        ck["state"] = f["state"][()]
+        ck["series"] = {k: list(f["series"][k][()]) for k in f["series"]}
+        ck["snapshots"] = [
+            dict(t=float(h.attrs["t"]), points=h["points"][()], triangles=h["triangles"][()],
+                 point_data={n: h["point_data"][n][()] for n in h["point_data"]})
+            for _, h in sorted(f["snapshots"].items())
+        ]
+    return ck

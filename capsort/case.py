@@ -278,12 +278,13 @@ def load_case(source: str | Path | dict | Case, overrides=()) -> Case:
 def default_outlet_station(scene: Scene) -> float:
     """x of the station where ``outlet_dy`` is read (units of ``a``).
 
-    Default: 2 radii upstream of the outlet plane of a device, so that the
-    capsule is read before it can touch the outlet; the duct's outlet station is
-    at 3/4 of its length.
+    Default: one duct height upstream of the outlet plane of a device, where the
+    zero-traction outlet condition no longer disturbs the flow (it relaxes
+    within about one height, see ``tests/test_stokes.py``); the duct's outlet
+    station is at 3/4 of its length.
     """
     if scene.outlet_station is not None:
         return scene.outlet_station
     if scene.kind == "device":
-        return scene.diffuser.length - 2.0
+        return scene.diffuser.length - scene.duct_height
     return scene.duct_length / 4

@@ -26,7 +26,8 @@ def _out_dir(args, case_path: str | None, default_stem: str) -> Path:
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
-        raise CaseError(f"{out}: output directory is not writable ({exc.strerror or exc})") from None
+        reason = exc.strerror or exc
+        raise CaseError(f"{out}: output directory is not writable ({reason})") from None
     return out
 
 
@@ -110,16 +111,23 @@ def cmd_run(args) -> int:
     case = _case(args)
     out = _out_dir(args, args.case, "demo")
     result = run(case, out=out)
-    print(f"{result.summary['status']}: {out}/summary.json")
-    return EXIT_OK if result.summary["status"] in ("done", "steady") else EXIT_FAILED
+    return _report(result, out)
+
+
+def _report(result, out) -> int:
+    s = result.summary
+    if s["status"] in ("done", "steady"):
+        extra = f", outlet_dy = {s['outlet_dy']:.4g}" if s.get("outlet_dy") is not None else ""
+        print(f"{s['status']} ({s.get('stop_reason', s['status'])}{extra}): {out}/summary.json")
+        return EXIT_OK
+    print(f"capsort: run failed: {s.get('message')}; last good state in {out}", file=sys.stderr)
+    return EXIT_FAILED
 
 
 def cmd_resume(args) -> int:
     from .runner import resume
 
-    result = resume(args.dir)
-    print(f"{result.summary['status']}: {args.dir}/summary.json")
-    return EXIT_OK if result.summary["status"] == "done" else EXIT_FAILED
+    return _report(resume(args.dir), args.dir)
 
 
 def cmd_plot(args) -> int:
@@ -170,8 +178,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``capsort`` command; returns the exit status."""
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
-                        format="%(asctime)s %(name)s %(message)s", datefmt="%H:%M:%S")
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s %(message)s",
+                        datefmt="%H:%M:%S")
+    for name in ("capsort", "capsort.solvers", "capsort.geometry"):
+        logging.getLogger(name).setLevel(logging.DEBUG if args.verbose else logging.INFO)
     from .stepping import NumericalTrouble
 
     try:

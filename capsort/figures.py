@@ -114,3 +114,49 @@ def compare_deformation(path: str | Path, results: list) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return Path(path)
+
+
+def _silhouette(points: np.ndarray) -> np.ndarray:
+    """Closed outline of the x–y projection of a capsule surface (convex hull)."""
+    from scipy.spatial import ConvexHull
+
+    xy = points[:, :2]
+    hull = ConvexHull(xy)
+    idx = np.append(hull.vertices, hull.vertices[0])
+    return xy[idx]
+
+
+def trajectory_figure(path: str | Path, runs: list[dict], params: dict,
+                      station: float | None = None) -> Path:
+    """Capsule trajectories in the device outline, z = 0 view (the paper's sketch figure).
+
+    Parameters
+    ----------
+    path : PNG to write
+    runs : list of dict
+        Each with ``label``, ``series`` (needs ``centroid``) and optional
+        ``snapshots`` (surface points; their outlines are drawn).
+    params : mesh parameters of the device (outline)
+    station : x of the outlet station, drawn as a dashed line
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(10, 5.5))
+    _draw_outline(ax, params)
+    for k, run in enumerate(runs):
+        color = f"C{k}"
+        c = np.asarray(run["series"]["centroid"])
+        ax.plot(c[:, 0], c[:, 1], color=color, lw=1.5, label=run["label"])
+        for snap in run.get("snapshots", [])[::2]:
+            s = _silhouette(np.asarray(snap["points"]))
+            ax.plot(s[:, 0], s[:, 1], color=color, lw=0.6, alpha=0.7)
+    if station is not None:
+        ax.axvline(station, ls="--", color="0.5", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x / a")
+    ax.set_ylabel("y / a")
+    ax.legend(loc="upper left")
+    ax.set_title("capsule centroid trajectories and outlines (projection on z = 0)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return Path(path)

@@ -164,3 +164,14 @@ def read_series(directory: str | Path) -> dict[str, np.ndarray]:
     """Read the ``series`` group of a run's ``result.h5``."""
     with h5py.File(Path(directory) / "result.h5", "r") as f:
         return {k: f[SERIES_GROUP][k][()] for k in f[SERIES_GROUP]}
+
+
+def read_snapshots(directory: str | Path) -> list[dict]:
+    """Read the surface snapshots of a run's ``result.h5`` (``t``, ``points``, ...)."""
+    with h5py.File(Path(directory) / "result.h5", "r") as f:
+        if SNAPSHOT_GROUP not in f:
+            return []
+        return [dict(t=float(h.attrs["t"]), points=h["points"][()],
+                     triangles=h["triangles"][()],
+                     point_data={n: h["point_data"][n][()] for n in h.get("point_data", {})})
+                for _, h in sorted(f[SNAPSHOT_GROUP].items())]

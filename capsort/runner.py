@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from .case import Case, CaseError, load_case
-from .output import RunFiles, grid_triangulation, read_series
+from .output import RunFiles, grid_triangulation, read_series, read_snapshots
 from .progress import Progress
 
 log = logging.getLogger("capsort")
@@ -109,8 +109,6 @@ def _run_shear(case: Case, out: Path | None, progress_mode: str) -> RunResult:
 def write_run(result: RunResult, case: Case) -> None:
     """Write a finished (or failed) run's files into ``result.directory``."""
     files = RunFiles(result.directory)
-    (files.dir / "case.yaml").write_text(yaml.safe_dump(case.model_dump(mode="json"),
-                                                        sort_keys=False))
     files.write_result(result.series, result.snapshots)
     if case.output.vtk and result.snapshots:
         files.write_surface_vtk(result.snapshots)
@@ -142,26 +140,50 @@ def run(case, out: str | Path | None = None, progress: str | None = None) -> Run
     mode = progress or case.output.progress
     out = Path(out) if out is not None else None
     t0 = time.perf_counter()
+    if out is not None:
+        save_case(out, case)
     if case.scene.kind == "shear":
         result = _run_shear(case, out, mode)
     else:
-        raise CaseError(
-            f"scene.kind: {case.scene.kind!r} runs (a capsule carried through a bounded "
-            "domain) are not available in this version; use 'capsort flow' for the device flow"
-        )
+        from .bounded import BoundedRun
+
+        result = BoundedRun(case).run(out, mode)
     result.summary.setdefault("wall_time_s", time.perf_counter() - t0)
     if out is not None:
         write_run(result, case)
     return result
 
 
-def resume(directory: str | Path) -> RunResult:
-    """Continue a run from its checkpoint (device runs; shear runs are rerun whole)."""
+def save_case(directory: Path, case: Case) -> None:
+    """Write the validated case as ``case.yaml`` (what ``resume`` reads back)."""
+    from .output import write_text
+
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    write_text(Path(directory) / "case.yaml",
+               yaml.safe_dump(case.model_dump(mode="json"), sort_keys=False))
+
+
+def resume(directory: str | Path, progress: str | None = None) -> RunResult:
+    """Continue a killed run from its last checkpoint.
+
+    Bounded scenes continue from ``checkpoint.h5`` (state, step size, series
+    and snapshots); without a checkpoint, or for shear scenes (which write
+    none: they take seconds to minutes), the run restarts from the beginning.
+    """
     directory = Path(directory)
     case_file = directory / "case.yaml"
     if not case_file.exists():
         raise CaseError(f"{directory}: not a run directory (no case.yaml)")
-    return run(load_case(case_file), out=directory)
+    case = load_case(case_file)
+    if case.scene.kind == "shear" or not (directory / "checkpoint.h5").exists():
+        return run(case, out=directory, progress=progress)
+    from .bounded import BoundedRun, read_checkpoint
+
+    ck = read_checkpoint(directory)
+    log.info("resuming %s from t = %.4g (step %d)", directory, ck["t"], ck["steps"])
+    result = BoundedRun(case).run(directory, progress or case.output.progress, checkpoint=ck)
+    write_run(result, case)
+    return result
 
 
 def plot_run(directory: str | Path, series: dict | None = None, case: Case | None = None):
@@ -176,4 +198,17 @@ def plot_run(directory: str | Path, series: dict | None = None, case: Case | Non
     if case is None and (directory / "case.yaml").exists():
         case = load_case(directory / "case.yaml")
     Ca = case.capsule.Ca if case is not None else None
-    return series_figures(directory, series, Ca)
+    written = series_figures(directory, series, Ca)
+    if case is not None and case.scene.kind in ("device", "duct"):
+        from .case import default_outlet_station
+        from .figures import trajectory_figure
+        from .scenes import mesh_request
+
+        snaps = read_snapshots(directory) if (directory / "result.h5").exists() else []
+        _, params = mesh_request(case.scene)
+        params["builder"] = case.scene.kind
+        written.append(trajectory_figure(
+            directory / "trajectory.png",
+            [{"label": f"Ca = {Ca:g}", "series": series, "snapshots": snaps}], params,
+            default_outlet_station(case.scene)))
+    return written

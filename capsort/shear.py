@@ -71,7 +71,12 @@ def taylor_deformation(surface: CapsuleSurface) -> tuple[float, float]:
 
 @dataclass
 class ShearResult:
-    """Time series and final state of a shear run (see module docstring for units)."""
+    """Time series and final state of a shear run (see module docstring for units).
+
+    ``step_volume_drift`` / ``step_area_change`` are ``max |V/V0 - 1|`` and
+    ``max A/A0 - 1`` monitored at every accepted step (the series are sampled
+    every ``sample_dt``).
+    """
 
     Ca: float
     p: int
@@ -89,6 +94,8 @@ class ShearResult:
     wall_time_s: float
     status: str = "done"
     volume_corrections: list[float] = field(default_factory=list)
+    step_volume_drift: float = 0.0
+    step_area_change: float = 0.0
 
     @property
     def volume_drift(self) -> float:
@@ -154,13 +161,6 @@ class ShearProblem:
         """Time derivative of the position coefficients (projection of the velocity)."""
         return self.grid.analysis(self.velocity(self.surface(coeffs)), self.nthreads)
 
-    def dx_min(self, surf: CapsuleSurface) -> float:
-        """Smallest distance between neighbouring nodes (along theta and phi)."""
-        X = surf.grid
-        d_phi = np.linalg.norm(np.roll(X, -1, axis=2) - X, axis=0).min()
-        d_th = np.linalg.norm(X[:, 1:] - X[:, :-1], axis=0).min()
-        return float(min(d_phi, d_th))
-
     def correct_volume(self, coeffs: np.ndarray, V0: float) -> tuple[np.ndarray, float]:
         """Uniform normal displacement ``delta = (V0 - V)/A`` restoring the volume V0.
 
@@ -200,6 +200,7 @@ def run_shear(
     dt: float | None = None,
     dt_max: float = 0.05,
     dt_factor: float | None = None,
+    rho_factor: float = 1.5,
     volume_correction: bool = False,
     sample_dt: float = 0.05,
     steady_tol: float | None = None,
@@ -230,8 +231,18 @@ def run_shear(
         edge: volume drift at Ca = 0.075, p = 12 over 3 shear times drops from
         1.8e-4 to 4e-6.
     dt_factor : float, optional
-        If given, also cap ``dt <= dt_factor * Ca * dx_min`` (explicit stability rule).
+        If given, also cap ``dt <= dt_factor * Ca / p`` (explicit stability rule).
+        The membrane-mode relaxation rate grows like ``p / Ca`` (the spectral
+        surface resolves wavelengths ``~ 2 pi / p`` uniformly; the clustered node
+        spacing near the parametric poles, ``dx_min ~ 1/p^2``, does not set the
+        limit).  Measured limit of BS23 and SSP-RK3: ``dt ~ 2.6 Ca / p`` for
+        p = 8, 12, 16 and Ca = 0.01 … 0.075, so ``dt_factor = 2`` is safe.
         Required for the fixed-step methods ``rk3``/``rk4`` unless ``dt`` is given.
+    rho_factor : float
+        ``method="rkc2"`` (Runge–Kutta–Chebyshev, fixed step ``dt``, default
+        ``dt_max``) sizes its stages for the spectral radius ``rho_factor * p / Ca``;
+        the measured explicit limit ``2.6 Ca/p`` of BS23 (real interval ~2.5)
+        means ``rho ~ p / Ca``, so 1.5 leaves a margin.
     volume_correction : bool
         After every step, move all nodes by the uniform normal displacement that
         restores the initial volume (logged in ``volume_corrections``).  Off by
@@ -261,6 +272,8 @@ def run_shear(
     prob = ShearProblem(ref, Ca, dict(law=law, Cb=Cb, skalak_C=skalak_C, prestress=prestress),
                         nthreads=nthreads)
     A0, V0 = ref.area(), ref.volume()
+    if dt is None and method == "bs23":
+        dt = min(dt_max, 2.0 * Ca / prob.p)  # inside the stability limit ~2.6 Ca/p
     series: dict[str, list] = {k: [] for k in SERIES}
     corrections: list[float] = []
     next_sample = [0.0]
@@ -277,8 +290,10 @@ def run_shear(
 
     record(0.0, ref)
     next_sample[0] = sample_dt
+    counters = dict(steps=0, n_rhs=0, rejected=0)
 
     def sampler(t, y, info):
+        counters.update(steps=info.step, n_rhs=info.n_rhs, rejected=info.rejected)
         if t >= next_sample[0] - 1e-9 or t >= t_end - 1e-9:
             record(t, prob.surface(y))
             next_sample[0] = t + sample_dt
@@ -292,11 +307,21 @@ def run_shear(
             progress(t, t_end, info)
         return None
 
+    drift = dict(volume=0.0, area=0.0, warned=False)
+
     def check(t, y):
+        # area and volume monitored at every accepted step (cheap: degree-p derivatives)
         surf = prob.surface(y)
         rel = surf.area() / A0 - 1.0
         if not np.isfinite(rel) or rel > max_area_change:
             raise NumericalTrouble(f"area runaway (A/A0 - 1 = {rel:.3g})", t, y)
+        dv = abs(surf.volume() / V0 - 1.0)
+        drift["area"] = max(drift["area"], rel)
+        drift["volume"] = max(drift["volume"], dv)
+        if dv > 1e-3 and not drift["warned"]:
+            drift["warned"] = True
+            log.warning("volume drift %.2e at t = %.3g exceeds 1e-3 (consider "
+                        "volume_correction=True or a smaller rtol)", dv, t)
 
     def post(t, y):
         y, delta = prob.correct_volume(y, V0)
@@ -304,10 +329,15 @@ def run_shear(
         log.debug("volume correction at t=%.4g: delta = %.3e", t, delta)
         return y
 
+    def spectral_radius(t, y):
+        return rho_factor * prob.p / Ca
+
+    if method == "rkc2" and dt is None:
+        dt = dt_max
     dt_rule = None
     if dt_factor is not None:
         def dt_rule(t, y):
-            return dt_factor * Ca * prob.dx_min(prob.surface(y))
+            return dt_factor * Ca / prob.p
 
     status = "done"
     trouble = None
@@ -316,7 +346,7 @@ def run_shear(
         res = integrate(prob.rhs, ref.coeffs, 0.0, t_end, method=method, dt=dt,
                         dt_rule=dt_rule, dt_max=dt_max, rtol=rtol, atol=1e-12,
                         post_step=post if volume_correction else None, check=check,
-                        callbacks=[sampler])
+                        callbacks=[sampler], spectral_radius=spectral_radius)
         final = prob.surface(res.state)
         if res.stopped_by_callback:
             status = "steady"
@@ -325,14 +355,15 @@ def run_shear(
         status = f"failed: {exc.reason}"
         final = prob.surface(exc.state)
     out = ShearResult(
-        Ca=float(Ca), p=p,
+        Ca=float(Ca), p=prob.p,
         **{k: np.asarray(v) for k, v in series.items()},
         surface=final,
-        steps=res.steps if res else len(series["t"]),
-        n_rhs=res.n_rhs if res else 0,
-        rejected=res.rejected if res else 0,
+        steps=res.steps if res else counters["steps"],
+        n_rhs=res.n_rhs if res else counters["n_rhs"],
+        rejected=res.rejected if res else counters["rejected"],
         wall_time_s=time.perf_counter() - t_wall, status=status,
         volume_corrections=corrections,
+        step_volume_drift=drift["volume"], step_area_change=drift["area"],
     )
     if volume_correction and corrections:
         log.info("volume correction: %d steps, max |delta| = %.3e", len(corrections),

@@ -14,6 +14,13 @@ Schemes (``method``):
   and a user ``dt_rule`` (e.g. ``C * Ca * dx_min``) can cap it.
 * ``"rk3"`` (Shu–Osher SSP-RK3), ``"rk4"`` (classical) — fixed step ``dt`` or
   ``dt_rule(t, y)``.
+* ``"rkc2"`` — damped second-order Runge–Kutta–Chebyshev (Sommeijer, Shampine &
+  Verwer 1997; Verwer, Sommeijer & Hundsdorfer 2004), fixed step ``dt`` chosen
+  for accuracy; its ``s`` stages stretch the real stability interval to
+  ``~0.65 s^2`` so the stiffness costs ``O(sqrt(rho dt))`` right-hand sides
+  per step instead of ``O(rho dt)``.  The membrane spectrum is nearly real
+  and negative (single layer times elastic stiffness, both symmetric positive),
+  which is what RKC needs; ``spectral_radius(t, y)`` supplies the bound.
 
 Hooks:
 
@@ -117,6 +124,61 @@ def _bs23_step(rhs, t, y, dt, k1):
     return y3, err, k4
 
 
+def _rkc_coefficients(s: int, eps: float = 2.0 / 13.0):
+    """Damped second-order Runge–Kutta–Chebyshev coefficients (Verwer et al. 2004).
+
+    Returns ``(mu, nu, mu_t, gamma_t, c)`` per stage ``j = 1..s`` (index 0 unused)
+    and the real stability bound ``beta ~ 0.65 s^2``.
+    """
+    w0 = 1.0 + eps / s**2
+    T = np.zeros(s + 1)
+    dT = np.zeros(s + 1)
+    d2T = np.zeros(s + 1)
+    T[0], T[1], dT[1] = 1.0, w0, 1.0
+    for j in range(2, s + 1):
+        T[j] = 2 * w0 * T[j - 1] - T[j - 2]
+        dT[j] = 2 * T[j - 1] + 2 * w0 * dT[j - 1] - dT[j - 2]
+        d2T[j] = 4 * dT[j - 1] + 2 * w0 * d2T[j - 1] - d2T[j - 2]
+    w1 = dT[s] / d2T[s]
+    b = np.zeros(s + 1)
+    b[2:] = d2T[2:] / dT[2:] ** 2
+    b[0] = b[1] = b[2]
+    a = 1.0 - b * T
+    mu = np.zeros(s + 1)
+    nu = np.zeros(s + 1)
+    mu_t = np.zeros(s + 1)
+    gam_t = np.zeros(s + 1)
+    c = np.zeros(s + 1)
+    mu_t[1] = b[1] * w1
+    for j in range(2, s + 1):
+        mu[j] = 2 * b[j] * w0 / b[j - 1]
+        nu[j] = -b[j] / b[j - 2]
+        mu_t[j] = 2 * b[j] * w1 / b[j - 1]
+        gam_t[j] = -a[j - 1] * mu_t[j]
+    c[2:] = w1 * d2T[2:] / dT[2:]
+    c[1] = c[2] / dT[2]
+    c[s] = 1.0
+    beta = (w0 + 1.0) / w1
+    return mu, nu, mu_t, gam_t, c, beta
+
+
+def rkc_stages(h: float, rho: float) -> int:
+    """Stages of damped RKC2 so that ``h * rho`` fits its real stability interval."""
+    return max(2, 1 + int(math.ceil(math.sqrt(1.0 + 1.54 * h * rho))))
+
+
+def _rkc_step(rhs, t, y, h, k1, s):
+    mu, nu, mu_t, gam_t, c, _ = _rkc_coefficients(s)
+    y_prev2 = y
+    y_prev = y + mu_t[1] * h * k1
+    for j in range(2, s + 1):
+        f = rhs(t + c[j - 1] * h, y_prev)
+        y_j = ((1.0 - mu[j] - nu[j]) * y + mu[j] * y_prev + nu[j] * y_prev2
+               + mu_t[j] * h * f + gam_t[j] * h * k1)
+        y_prev2, y_prev = y_prev, y_j
+    return y_prev, s
+
+
 def _finite(a) -> bool:
     return bool(np.all(np.isfinite(a)))
 
@@ -138,6 +200,7 @@ def integrate(
     post_step: Callable[[float, np.ndarray], np.ndarray] | None = None,
     check: Callable[[float, np.ndarray], None] | None = None,
     callbacks: Sequence[Callable[[float, np.ndarray, StepInfo], bool | None]] = (),
+    spectral_radius: Callable[[float, np.ndarray], float] | None = None,
 ) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t0`` to ``t_end``.
 
@@ -149,7 +212,7 @@ def integrate(
         Initial state (not modified).
     t0, t_end : float
         Time interval (scene units; shear: ``1/gamma_dot``).
-    method : {"bs23", "rk3", "rk4"}
+    method : {"bs23", "rk3", "rk4", "rkc2"}
     dt : float, optional
         Fixed step for ``rk3``/``rk4``, initial step for ``bs23`` (default: from
         ``dt_rule`` or ``1e-3 (t_end - t0)``).
@@ -162,6 +225,9 @@ def integrate(
     max_steps : int
     post_step, check, callbacks
         Hooks, see the module docstring.
+    spectral_radius : callable ``(t, y) -> float``, optional
+        Upper bound of the Jacobian's spectral radius; required by ``rkc2``,
+        which picks its number of stages from ``dt * spectral_radius``.
 
     Returns
     -------
@@ -176,8 +242,10 @@ def integrate(
     y = np.array(state, copy=True)
     t = float(t0)
     adaptive = method == "bs23"
-    if method not in ("bs23", "rk3", "rk4"):
-        raise ValueError(f"unknown method {method!r} (bs23 | rk3 | rk4)")
+    if method not in ("bs23", "rk3", "rk4", "rkc2"):
+        raise ValueError(f"unknown method {method!r} (bs23 | rk3 | rk4 | rkc2)")
+    if method == "rkc2" and spectral_radius is None:
+        raise ValueError("method 'rkc2' needs spectral_radius(t, y)")
     if dt is None:
         dt = dt_rule(t, y) if dt_rule is not None else 1e-3 * (t_end - t0)
     dt = min(float(dt), dt_max)
@@ -213,6 +281,9 @@ def integrate(
                 err_norm = float(np.max(np.abs(err)) / scale)
                 if not np.isfinite(err_norm):
                     raise _NonFinite()
+            elif method == "rkc2":
+                y_new, _ = _rkc_step(_rhs, t, y, h, k1, rkc_stages(h, spectral_radius(t, y)))
+                k_last = None
             else:
                 stepper = _rk4_step if method == "rk4" else _ssprk3_step
                 y_new, _ = stepper(_rhs, t, y, h, k1)

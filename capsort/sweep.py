@@ -359,7 +359,10 @@ def load_sweep(source: str | Path | dict, base_dir: str | Path | None = None) ->
         raise CaseError(_pydantic_message(err, text_source)) from None
     base = _read_base(spec.base, sweep_dir, text_source)
     for key, value in spec.set_.items():
-        set_path(base, key, value)
+        try:
+            set_path(base, key, value)
+        except CaseError as exc:
+            raise CaseError(f"{text_source}: set.{exc}") from None
     sweep = Sweep(path=path, spec=spec, base=base)
     sweep.points = _expand(sweep, text_source, sweep_dir)
     return sweep
@@ -437,6 +440,11 @@ def run_point(case_data: dict, run_dir: str, _ready: Any = None) -> dict:
 
     t0 = time.perf_counter()
     try:
+        if _resumable(Path(run_dir), case_data):
+            from .runner import resume
+
+            log.info("%s: continuing from its checkpoint", run_dir)
+            return dict(resume(run_dir, progress="none").summary)
         return dict(run(case_data, out=run_dir, progress="none").summary)
     except Exception as exc:  # one point's failure must not end the sweep
         summary = {"status": f"failed: {_one_line(exc)}", "wall_time_s": time.perf_counter() - t0}
@@ -446,6 +454,20 @@ def run_point(case_data: dict, run_dir: str, _ready: Any = None) -> dict:
         except OSError:
             pass
         return summary
+
+
+def _same_case(run_dir: Path, case_data: dict) -> bool:
+    """Whether ``run_dir/case.yaml`` is this case (compared after validation)."""
+    try:
+        ran = yaml_load((run_dir / "case.yaml").read_text())
+        return load_case(ran).model_dump(mode="json") == case_data
+    except (OSError, yaml.YAMLError, CaseError):
+        return False
+
+
+def _resumable(run_dir: Path, case_data: dict) -> bool:
+    """A run of this very case was killed after a checkpoint: continue it, do not restart."""
+    return (run_dir / "checkpoint.h5").exists() and _same_case(run_dir, case_data)
 
 
 def prepare_geometry(case_data: dict) -> str:
@@ -465,23 +487,28 @@ def _finished_summary(run_dir: Path, case_data: dict) -> dict | None:
     """The summary of a finished run of exactly this case in ``run_dir``, else None."""
     try:
         summary = json.loads((run_dir / "summary.json").read_text())
-        ran = yaml_load((run_dir / "case.yaml").read_text())
-    except (OSError, ValueError, yaml.YAMLError):
+    except (OSError, ValueError):
         return None
     if not isinstance(summary, dict) or summary.get("status") not in FINISHED:
         return None
-    try:  # compare validated forms, so defaults and key order do not matter
-        same = load_case(ran).model_dump(mode="json") == case_data
-    except CaseError:
-        same = False
-    if not same:
+    # compare validated forms, so defaults and key order do not matter
+    if not _same_case(run_dir, case_data):
         log.info("%s: holds a different case; rerunning", run_dir)
         return None
     return summary
 
 
-def _is_scalar(v: Any) -> bool:
-    return v is None or isinstance(v, bool | int | float | str)
+def _plain_scalar(v: Any) -> tuple[bool, Any]:
+    """(is a scalar, its plain Python value) as summary.json would store it.
+
+    numpy scalars become Python numbers and NaN/inf become None, so a row
+    built from a fresh run equals the row rebuilt from its summary.json on resume.
+    """
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return True, None
+    return (v is None or isinstance(v, bool | int | float | str)), v
 
 
 def make_row(point: Point, summary: dict) -> dict:
@@ -497,8 +524,10 @@ def make_row(point: Point, summary: dict) -> dict:
     row.update(status=word.strip(), message=message.strip(),
                wall_time_s=summary.get("wall_time_s"))
     for key, value in summary.items():
-        if key not in row and key != "status" and _is_scalar(value):
-            row[key] = value
+        scalar, plain = _plain_scalar(value)
+        if key not in row and key != "status" and scalar:
+            row[key] = plain
+    row["wall_time_s"] = _plain_scalar(row["wall_time_s"])[1]
     return row
 
 
@@ -516,7 +545,7 @@ def _csv_text(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else str(v)
+        return repr(float(v)) if math.isfinite(v) else str(float(v))
     if isinstance(v, list | tuple | dict):
         return json.dumps(v)
     return str(v)
@@ -571,6 +600,12 @@ class SweepResult:
     def __len__(self) -> int:
         return len(self.rows)
 
+    def describe(self) -> str:
+        """One line for the end of ``capsort sweep``: counts, wall time, where the table is."""
+        return (f"sweep: {len(self.rows)} points ({len(self.ran)} run, {len(self.skipped)} "
+                f"skipped, {len(self.failed)} failed) in {self.wall_time_s:.1f} s -> "
+                f"{self.out / 'results.md'}")
+
     def column(self, key: str) -> np.ndarray:
         """A column as a float array (missing or non-numeric values -> NaN)."""
         def num(v):
@@ -588,9 +623,9 @@ class _Reporter:
         self.count += 1
         wall = row.get("wall_time_s")
         wall_txt = f" ({wall:.1f} s)" if isinstance(wall, int | float) else ""
-        msg = f" {row['message']}" if row.get("message") else ""
+        msg = f": {row['message']}" if row.get("message") else ""
         line = f"sweep [{self.count}/{self.total}] {name}: {row['status']}{how}{wall_txt}{msg}"
-        log.info(line)
+        log.debug(line)  # debug: the CLI may also send this logger to stderr
         if self.enabled:
             print(line, file=sys.stderr, flush=True)
 
@@ -609,7 +644,7 @@ def _client(scheduler, n_workers: int | None):
         address = getattr(scheduler, "scheduler_address", scheduler)  # a cluster object
         try:
             return Client(address, timeout="30s"), None, True
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise CaseError(f"--scheduler {address}: cannot connect ({exc})") from None
     # Processes, one thread each: the numerics are not thread-safe to share and the
     # solvers already use one core per process.  Loopback only, no dashboard.
@@ -680,8 +715,8 @@ def run_sweep(sweep_path: str | Path | dict, out: str | Path | None = None,
     n_workers : int, optional
         Workers of the embedded cluster (default 2); ignored with ``scheduler``.
     progress : bool
-        Print a line on stderr as each point finishes (always logged on
-        the ``capsort.sweep`` logger).
+        Print a line on stderr as each point finishes (also logged at DEBUG
+        level on the ``capsort.sweep`` logger).
 
     Returns
     -------
@@ -706,14 +741,17 @@ def run_sweep(sweep_path: str | Path | dict, out: str | Path | None = None,
     for point in sweep.points:
         if point.error is not None:
             rows[point.index] = make_row(point, {"status": f"failed: {point.error}"})
-            report(point.name, rows[point.index], " (invalid case)")
+            report(point.name, rows[point.index], ", invalid case")
             continue
         done = _finished_summary(points_dir / point.name, point.case_data)
         if done is not None:
             rows[point.index] = make_row(point, done)
             result.skipped.append(point.name)
-            report(point.name, rows[point.index], " (skipped: already finished)")
+            report(point.name, rows[point.index], ", skipped (finished before)")
         else:
+            # The run writes case.yaml when it starts: a summary left by an earlier case
+            # must not make a killed rerun look finished to the next resume.
+            (points_dir / point.name / "summary.json").unlink(missing_ok=True)
             todo.append(point)
 
     scheduler_desc = "none (nothing to run)"
@@ -734,29 +772,42 @@ def run_sweep(sweep_path: str | Path | dict, out: str | Path | None = None,
                 rows[point.index] = make_row(point, summary)
                 result.ran.append(point.name)
                 report(point.name, rows[point.index])
+                _write_outputs(sweep, rows, result, scheduler_desc, t0, finished=False)
         finally:
             if own_client:
                 client.close()
             if cluster is not None:
                 cluster.close()
 
-    result.rows = [rows[p.index] for p in sweep.points]
+    _write_outputs(sweep, rows, result, scheduler_desc, t0, finished=True)
+    return result
+
+
+def _write_outputs(sweep: Sweep, rows: dict[int, dict], result: SweepResult,
+                   scheduler_desc: str, t0: float, finished: bool) -> None:
+    """Write the tables and sweep.json from the rows known so far (into ``result`` too).
+
+    Called after every finished point as well, so an interrupted sweep leaves
+    a table of what it finished (``sweep.json`` then says ``finished: false``).
+    """
+    result.rows = [rows[p.index] for p in sweep.points if p.index in rows]
     result.failed = [r["name"] for r in result.rows if r["status"] not in FINISHED]
     result.columns = table_columns(result.rows, sweep.varied_keys)
-    write_tables(out, result.rows, result.columns)
+    write_tables(result.out, result.rows, result.columns)
     result.wall_time_s = time.perf_counter() - t0
-    write_json(out / "sweep.json", {
+    write_json(result.out / "sweep.json", {
         "sweep": str(sweep.path) if sweep.path else None,
         "base": sweep.spec.base if isinstance(sweep.spec.base, str) else "inline",
         "varied": sweep.varied_keys,
         "scheduler": scheduler_desc,
+        "finished": finished,
         "n_points": len(sweep.points), "n_run": len(result.ran),
         "n_skipped": len(result.skipped), "n_failed": len(result.failed),
         "wall_time_s": result.wall_time_s,
         "points": [{"name": p.name, "values": p.values,
-                    "status": rows[p.index]["status"]} for p in sweep.points],
+                    "status": rows[p.index]["status"] if p.index in rows else "pending"}
+                   for p in sweep.points],
     })
-    return result
 
 
 def _default_out(sweep_path) -> Path:

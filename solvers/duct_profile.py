@@ -80,7 +80,8 @@ def _series_pressure_gradient_units(s: np.ndarray, t: np.ndarray, a: float, b: f
         m = N_TERMS if gap <= 0 else int(min(N_TERMS, np.ceil(42.0 / (gap * k[0])) + 1))
         km, cm = k[:m], coef[:m]
         # cosh(k t)/cosh(k b) = exp(k (t-b)) (1 + exp(-2 k t)) / (1 + exp(-2 k b))
-        ratio = np.exp(km * (tt - b)) * (1.0 + np.exp(-2.0 * km * tt)) / (1.0 + np.exp(-2.0 * km * b))
+        ratio = (np.exp(km * (tt - b)) * (1.0 + np.exp(-2.0 * km * tt))
+                 / (1.0 + np.exp(-2.0 * km * b)))
         corr = (cm * ratio * np.cos(km * ss)).sum(axis=1)
         out[idx] = 0.5 * (a * a - ss[:, 0] ** 2) - 16.0 * a * a / np.pi**3 * corr
     return out

@@ -292,7 +292,8 @@ def oseen_velocity(sources, forces, points, mu: float = 1.0, self_tol: float = 1
 
     def fn(r, f):
         d = np.sqrt(np.einsum("ij,ij->i", r, r))
-        v = apply_oseen(r, f, mu)
+        with np.errstate(invalid="ignore"):
+            v = apply_oseen(r, f, mu)
         v[d <= self_tol] = 0.0
         return v
 

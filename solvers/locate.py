@@ -89,21 +89,38 @@ class PointLocator:
         ok = score[np.arange(n), best] >= -self.tol
         cells[ok] = cand[ok, best[ok]]
         bary[ok] = lam[ok, best[ok]]
-        for i in np.flatnonzero(~ok):
-            self._fallback(x[i], i, cells, bary)
+        miss = np.flatnonzero(~ok)
+        if miss.size:
+            self._fallback(x, miss, cells, bary)
         return cells, bary, cells >= 0
 
-    def _fallback(self, xi, i, cells, bary):
-        """Complete search for one point among all tets whose centroid is within reach."""
-        cand = np.asarray(self._tree.query_ball_point(xi, self._reach * (1 + 1e-12)), dtype=np.int64)
-        if cand.size == 0:
+    def _fallback(self, x, miss, cells, bary):
+        """Complete search for the missed points, vectorised over (point, candidate) pairs.
+
+        Candidates are all tets whose centroid lies within the mesh's largest
+        centroid-to-vertex distance of the point (a containing tet must).
+        """
+        lists = self._tree.query_ball_point(x[miss], self._reach * (1 + 1e-12))
+        counts = np.fromiter((len(c) for c in lists), dtype=np.int64, count=len(lists))
+        has = counts > 0
+        if not has.any():
             return
-        lam = self.barycentric(np.broadcast_to(xi, (cand.size, 3)), cand)
+        cand = np.fromiter((j for c in lists for j in c), dtype=np.int64, count=int(counts.sum()))
+        owner = np.repeat(np.arange(miss.size), counts)
+        lam = self.barycentric(x[miss][owner], cand)
         score = lam.min(axis=1)
-        j = int(score.argmax())
-        if score[j] >= -self.tol:
-            cells[i] = cand[j]
-            bary[i] = lam[j]
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])[has]
+        best_score = np.maximum.reduceat(score, starts)
+        # position of the best candidate of each point (first one reaching the max)
+        is_best = score >= np.repeat(best_score, counts[has])
+        first = np.flatnonzero(is_best)
+        owners_best = owner[first]
+        _, pick = np.unique(owners_best, return_index=True)
+        j = first[pick]
+        pts = miss[owner[j]]
+        good = score[j] >= -self.tol
+        cells[pts[good]] = cand[j[good]]
+        bary[pts[good]] = lam[j[good]]
 
 
 def p2_shape_functions(bary: np.ndarray, edge_vertices: np.ndarray) -> np.ndarray:

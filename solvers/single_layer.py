@@ -33,11 +33,18 @@ differ only by a rotation about ``z``: node ``k`` of target ``(theta_i, phi_j)``
 has parametric position ``(theta_ik, phi_ik + phi_j)``.  Thus for each target
 ring ``i`` and rotated node ``k`` the values for all ``nphi`` targets of the ring
 form one *iso-latitude ring* at colatitude ``theta_ik`` with ``nphi`` equispaced
-pixels starting at ``phi_ik``.  All ``(p+1) M`` such rings are synthesised in a
-single call of ducc0's general-geometry ring synthesis (Legendre recursion plus
-one FFT per ring, ``O(p^5)`` in total, no per-target matrices, O(p^4) memory for
-the output only).  The kernel is then summed with numpy over the ``N x M``
-pairs.
+pixels starting at ``phi_ik``.  All ``(p+1) M`` such rings are synthesised with
+ducc0's general ring transforms: ``alm2leg`` (Legendre sums per ring) at the
+unique colatitudes -- rotated nodes ``phi'`` and ``-phi'`` share theirs, which
+halves that part -- then ``leg2map`` (one short FFT per ring) twice, with
+``phi0`` and ``-phi0``, straight into the destination rings.  ``O(p^5)`` work
+in total, no per-target matrices, ``O(p^4)`` memory for the output only.  The
+kernel is then summed with numpy over the ``N x M`` pairs.
+
+Measured (1 thread, idle machine, 6 fields): p = 12: ~15 ms, p = 16: ~50 ms,
+p = 24: ~270 ms per :meth:`SingleLayer.on_surface`; ``leg2map`` ~50 %,
+``alm2leg`` ~20 %, the kernel arithmetic ~25 %.  Error on a translating prolate
+spheroid (aspect 2): 5e-5 (p = 8), 7e-7 (12), 8e-9 (16), 1e-12 (24).
 """
 
 from __future__ import annotations
@@ -107,10 +114,13 @@ class SingleLayer:
     Notes
     -----
     The accuracy on the surface is set by the degree-``p`` representation of
-    ``f J`` (interpolated to the rotated nodes) and by the rotated rule; the
-    convergence study in ``tests/test_single_layer.py`` shows spectral decay with
-    ``p`` and that enlarging the rotated rule beyond the defaults does not help
-    at equal ``p``.
+    ``f J`` (interpolated to the rotated nodes) and by the rotated rule.  For
+    smooth data the rotated rule dominates (``tests/test_single_layer.py``: at
+    p = 8 doubling it lowers the error from 5e-5 to 3e-9); the default
+    ``(p+1) x (2p+2)`` gives spectral decay with ``p`` at the cost above.  With
+    the screened GGEM kernel (``alpha``) the rule must also resolve the Gaussian
+    scale ``1/alpha``: at p = 12, alpha = 4 the default gives 4e-5, the doubled
+    rule 5e-8.
     """
 
     def __init__(self, p: int, nthreads: int = 1, rot_theta: int | None = None,
@@ -301,6 +311,11 @@ class SingleLayer:
         src = fine.grid.reshape(3, -1).T
         F = (f_fine * fine.weights()).reshape(3, -1).T
         return stokeslet_sum(np.atleast_2d(points), src, F)
+
+    def velocity_off_surface(self, surface, traction: np.ndarray,
+                             points: np.ndarray) -> np.ndarray:
+        """Alias of :meth:`at_points` (smooth upsampled quadrature, off the surface)."""
+        return self.at_points(surface, traction, points)
 
 
 def _check_degree(surface, p: int) -> None:

@@ -16,8 +16,17 @@ periodic copies folded by an explicit sparse map ``P``: the reduced matrix is
   ``diag(AMG(A), mu^-1 M_p)^-1`` (pyamg smoothed aggregation with the rigid-body
   modes as near-nullspace, built once; lumped pressure mass), judged by the true
   residual and restarted when MINRES' preconditioned estimate stopped early; or
-* ``"direct"``: a sparse LU factorisation (SuperLU) computed once, then one
-  forward/back substitution per solve.
+* ``"direct"``: a sparse factorisation computed once, then one forward/back
+  substitution per solve: MKL PARDISO (``pypardiso``, symmetric indefinite
+  LDL^T) when installed, else SuperLU.
+
+Outlet condition: fully developed duct flow does *not* satisfy zero traction
+(its shear stress ``mu du/dy`` acts on the outlet plane), so with the default
+symmetric form the flow adjusts within about one duct height of the outlet
+(max deviation 0.15 of the mean velocity at the outlet of the 8 x 4 duct).
+``viscous_form="gradient"`` (``mu grad u : grad v``, the same equations inside)
+has the "do nothing" condition ``(-p I + mu grad u) n = 0``, which duct flow
+satisfies, and leaves the outlet profile unchanged.
 
 Pressure nullspace: without an ``outlet`` (e.g. an all-Dirichlet box) the pressure
 is fixed up to a constant.  The system is then bordered with one Lagrange
@@ -49,9 +58,61 @@ __all__ = ["StokesOperator", "StokesSolution", "DIRECT_MAX_UNKNOWNS"]
 log = logging.getLogger(__name__)
 
 #: ``method="auto"`` uses the direct solver up to this many condensed unknowns and
-#: MINRES above (see benchmarks/bench_stokes.py and its README section: beyond
-#: this size the LU fill-in makes the factorisation slow and memory hungry).
-DIRECT_MAX_UNKNOWNS = 12_000
+#: MINRES above, by backend (benchmarks/bench_stokes.py and its README section).
+#: A time step re-solves with a new right-hand side, so what counts is the repeated
+#: solve: PARDISO factorises 96k unknowns in 10 s and back-substitutes in 0.45 s
+#: (warm MINRES: ~60 iterations, several s) using 2.4 GB, so it is preferred up to
+#: memory limits; SuperLU's fill grows fast in 3D (16 s to factorise 22k unknowns
+#: of the device, minutes for compact boxes of 25k), so beyond 30k MINRES wins.
+DIRECT_MAX_UNKNOWNS = {"pardiso": 400_000, "superlu": 30_000}
+
+
+def _have_pardiso() -> bool:
+    try:
+        import pypardiso  # noqa: F401
+    except ImportError:  # pragma: no cover - optional dependency
+        return False
+    return True
+
+
+class _PardisoLU:
+    """MKL PARDISO LDL^T (real symmetric indefinite, mtype -2) of a symmetric matrix.
+
+    Measured on the device (benchmarks/bench_stokes.py, 2 cores): 22k unknowns
+    factorise in 1 s (SuperLU: 16 s) and back-substitute in 0.09 s; 96k in 10 s
+    and 0.45 s.  PARDISO reads the upper triangle and needs every diagonal entry
+    stored, so the zero pressure diagonal is stored explicitly.
+    """
+
+    def __init__(self, K: sp.spmatrix):
+        import pypardiso
+
+        n = K.shape[0]
+        U = sp.triu(K).tocoo()
+        self.U = sp.csr_matrix((np.concatenate([U.data, np.zeros(n)]),
+                                (np.concatenate([U.row, np.arange(n)]),
+                                 np.concatenate([U.col, np.arange(n)]))), shape=K.shape)
+        self.U.sum_duplicates()
+        self.U.sort_indices()
+        self._solver = ps = pypardiso.PyPardisoSolver(mtype=-2)
+        # Saddle-point settings recommended by the PARDISO manual: non-default
+        # iparm, METIS ordering, symmetric weighted matching and scaling (without
+        # them the bordered all-Dirichlet system factorised to garbage), 1e-8
+        # pivot perturbation, and report the factor size.
+        ps.iparm[0] = 1
+        for i, v in ((2, 2), (10, 8), (11, 1), (13, 1), (18, -1)):
+            ps.iparm[i - 1] = v
+        ps.factorize(self.U)
+        self.nnz = int(ps.iparm[17])
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        return self._solver.solve(self.U, b)
+
+    def __del__(self):  # release PARDISO's internal memory with the operator
+        try:
+            self._solver.free_memory(everything=True)
+        except Exception:  # pragma: no cover
+            pass
 
 
 @dataclass
@@ -65,7 +126,7 @@ class StokesSolution:
     p : (n_p,) array
         Pressure DOFs (P1 nodal values).
     iterations : int
-        MINRES iterations summed over restarts (0 for the direct solver).
+        MINRES iterations summed over restarts (direct solver: refinement steps, usually 0).
     residual : float
         True relative residual ``||b - K x|| / ||b||`` of the condensed system.
     time_s : float
@@ -96,7 +157,8 @@ class StokesOperator:
         Dynamic viscosity ``mu``.
     method : {"auto", "minres", "direct"}
         Linear solver; ``"auto"`` picks ``"direct"`` up to
-        :data:`DIRECT_MAX_UNKNOWNS` condensed unknowns, else ``"minres"``.
+        :data:`DIRECT_MAX_UNKNOWNS` condensed unknowns (by backend), else
+        ``"minres"``.
     rtol : float
         Relative tolerance on the true residual of the condensed system.
     viscous_form : {"symmetric", "gradient"}
@@ -128,7 +190,8 @@ class StokesOperator:
     def __init__(self, mesh, viscosity: float = 1.0, method: str = "auto", rtol: float = 1e-8,
                  viscous_form: str = "symmetric"):
         if viscous_form not in ("symmetric", "gradient"):
-            raise ValueError(f"unknown viscous_form {viscous_form!r}; use 'symmetric' or 'gradient'")
+            raise ValueError(f"unknown viscous_form {viscous_form!r}; "
+                             "use 'symmetric' or 'gradient'")
         self.viscous_form = viscous_form
         if method not in ("auto", "minres", "direct"):
             raise ValueError(f"unknown method {method!r}; use 'auto', 'minres' or 'direct'")
@@ -161,10 +224,12 @@ class StokesOperator:
         self.timings["condensation"] = time.perf_counter() - t0
 
         if method == "auto":
-            method = "direct" if self.n_free <= DIRECT_MAX_UNKNOWNS else "minres"
+            limit = DIRECT_MAX_UNKNOWNS["pardiso" if _have_pardiso() else "superlu"]
+            method = "direct" if self.n_free <= limit else "minres"
         self.method = method
         self._amg = None
         self._lu = None
+        self.direct_backend = None
         self._locator = None
         self._edge_local = None
         t0 = time.perf_counter()
@@ -333,9 +398,13 @@ class StokesOperator:
 
         nfu = self._n_fu
         A_ff = self.K[:nfu, :nfu].tocsr()
+        # Rigid-body modes as near-nullspace: the symmetric-gradient block is a
+        # linear-elasticity-like operator (with translations alone SA needed ~15 %
+        # more MINRES iterations).  Coarse level factorised with splu at setup.
         self._amg = pyamg.smoothed_aggregation_solver(
-            A_ff, B=self._near_nullspace(), symmetry="hermitian", max_coarse=1000)
-        amg = self._amg.aspreconditioner(cycle="V")
+            A_ff, B=self._near_nullspace(), symmetry="hermitian", max_coarse=1000,
+            coarse_solver="splu")
+        amg = self._vcycle()
         # Pressure Schur complement ~ M_p / mu: precondition with mu / lumped mass.
         Mr = (self.P[self.n_u:, :].T @ self.M_p @ self.P[self.n_u:, :]).tocsr()
         lumped = np.asarray(Mr.sum(axis=1)).ravel()[self._free[nfu:][: self.n_free - nfu
@@ -354,13 +423,43 @@ class StokesOperator:
 
         self._M = spla.LinearOperator((n, n), matvec=apply, dtype=float)
 
+    def _vcycle(self):
+        """One V-cycle from a zero guess, as a function of the residual.
+
+        pyamg's ``aspreconditioner`` goes through ``solve``, which also forms two
+        fine-level residuals per call for its stopping test (~15 % of a MINRES
+        iteration); the private cycle is used when this pyamg version has it.
+        """
+        ml = self._amg
+        cycle = getattr(ml, "_MultilevelSolver__solve", None)
+        if cycle is None:  # pragma: no cover - other pyamg versions
+            return ml.aspreconditioner(cycle="V")
+
+        def apply(r):
+            r = np.asarray(r, dtype=float).ravel()
+            x = np.zeros_like(r)
+            cycle(0, x, r, "V")
+            return x
+
+        x = np.random.default_rng(0).standard_normal(ml.levels[0].A.shape[0])
+        ref = ml.aspreconditioner(cycle="V") @ x
+        if not np.allclose(apply(x), ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max()):
+            return ml.aspreconditioner(cycle="V")  # pragma: no cover
+        return spla.LinearOperator(ml.levels[0].A.shape, matvec=apply, dtype=float)
+
     def _factorise(self):
-        # SuperLU with COLAMD and the symmetric mode (diagonal pivots preferred,
-        # threshold 0.01 so the zero pressure diagonal still gets off-diagonal
-        # pivots) gave the least fill among SuperLU's orderings on duct meshes
-        # (9.5e6 vs 1.9e7 for MMD(A+A^T) at 9k unknowns).
-        self._lu = spla.splu(self.K.tocsc(), permc_spec="COLAMD", diag_pivot_thresh=0.01,
-                             options={"SymmetricMode": True})
+        """Factorise the condensed matrix once (PARDISO when available, else SuperLU)."""
+        if _have_pardiso():
+            self._lu = _PardisoLU(self.K)
+            self.direct_backend = "pardiso"
+        else:
+            # SuperLU with COLAMD and the symmetric mode (diagonal pivots preferred,
+            # threshold 0.01 so the zero pressure diagonal still gets off-diagonal
+            # pivots) gave the least fill among SuperLU's orderings on duct meshes
+            # (9.5e6 vs 1.9e7 for MMD(A+A^T) at 9k unknowns).
+            self._lu = spla.splu(self.K.tocsc(), permc_spec="COLAMD", diag_pivot_thresh=0.01,
+                                 options={"SymmetricMode": True})
+            self.direct_backend = "superlu"
 
     # ------------------------------------------------------------------ solve
     def _x0_vector(self, x0) -> np.ndarray | None:
@@ -376,7 +475,8 @@ class StokesOperator:
         x = full[self._rep[self._free[: self.n_free - self.pressure_nullspace]]]
         return np.concatenate([x, extra]) if self.pressure_nullspace else x
 
-    def solve(self, load=None, dirichlet=None, x0=None, method: str | None = None) -> StokesSolution:
+    def solve(self, load=None, dirichlet=None, x0=None,
+              method: str | None = None) -> StokesSolution:
         """Solve the Stokes problem for one right-hand side.
 
         Parameters
@@ -416,6 +516,13 @@ class StokesOperator:
                 self._factorise()
             x = self._lu.solve(rhs)
             iterations = 0
+            # Pivot perturbation can leave a small error: refine (rarely needed).
+            for _ in range(3):
+                r = rhs - self.K @ x
+                if np.linalg.norm(r) <= 1e-2 * self.rtol * np.linalg.norm(rhs):
+                    break
+                x = x + self._lu.solve(r)
+                iterations += 1
         else:
             if self._amg is None:
                 self._build_preconditioner()

@@ -96,7 +96,7 @@ def test_off_surface_translating_sphere():
     F = np.array([1.0, 2.0, 0.5])
     f = np.broadcast_to(F[:, None, None] / (4 * np.pi), s.grid.shape)
     pts = np.array([[0.0, 0.0, 3.0], [2.0, 0.0, 0.0], [0.0, 1.2, 0.0], [1.05, 0.0, 0.0]])
-    u = SingleLayer(p).at_points(s, f, pts)
+    u = SingleLayer(p).velocity_off_surface(s, f, pts)
     ue = []
     for x in pts:
         r = np.linalg.norm(x)

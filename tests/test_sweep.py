@@ -4,9 +4,11 @@ The physics check: a neo-Hookean capsule in simple shear deforms more the
 softer it is, so after the same time the Taylor deformation of the Ca = 0.2
 point exceeds that of the Ca = 0.05 point.  The membrane relaxes on the time
 scale ~ Ca (shear times), so by t = 1 the stiff capsule is close to its steady
-value, which the small-deformation theory puts at D ≈ (25/12) Ca ≈ 0.10
-(Barthès-Biesel 1980, our Gs convention); the 35 % band covers the
-finite-deformation and still-transient departures at degree 6.
+value, which the small-deformation theory puts at D ≈ (25/12) Ca ≈ 0.104
+(Barthès-Biesel 1980, our Gs convention; measured at degree 6, t = 1: 0.103,
+and at t = 0.5: 0.095); the 15 % band covers the finite-deformation and
+still-transient departures, while a sign or factor error in the shear, the
+capillary number or the table's columns falls far outside it.
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ def test_two_point_sweep_runs_on_a_local_cluster_and_resumes(tmp_path):
         assert (out / "points" / row["name"] / "case.yaml").exists()
     assert stiff["capsule.Ca"] == 0.05 and soft["capsule.Ca"] == 0.2
     assert 0 < stiff["taylor_D"] < soft["taylor_D"] < 0.6
-    assert stiff["taylor_D"] == pytest.approx(25 / 12 * 0.05, rel=0.35)
+    assert stiff["taylor_D"] == pytest.approx(25 / 12 * 0.05, rel=0.15)
 
     csv_text = (out / "results.csv").read_text()
     header = csv_text.splitlines()[0].split(",")
@@ -75,6 +77,7 @@ def test_two_point_sweep_runs_on_a_local_cluster_and_resumes(tmp_path):
     assert again.rows == res.rows
     assert (out / "results.csv").read_text() == csv_text
     assert json.loads((out / "sweep.json").read_text())["n_skipped"] == 2
+    assert again.describe().startswith("sweep: 2 points (0 run, 2 skipped, 0 failed)")
 
     # A finished run directory of a *different* case is not reused.
     case = load_case(CHEAP_SHEAR, ["capsule.Ca=0.05"]).model_dump(mode="json")
@@ -86,7 +89,10 @@ def test_two_point_sweep_runs_on_a_local_cluster_and_resumes(tmp_path):
 def test_failed_points_are_recorded_and_do_not_stop_the_sweep(tmp_path):
     """One point the case schema rejects (Ca < 0) fails before anything runs; one whose run
     raises in the worker (a user mesh file that does not exist) fails there; the good
-    point finishes."""
+    point finishes.  The points go to an existing cluster through its address (the CLI's
+    ``--scheduler``), which the sweep leaves running."""
+    from dask.distributed import Client, LocalCluster
+
     sweep = write_sweep(tmp_path, {
         "base": CHEAP_SHEAR,
         "zip": {"capsule.Ca": [0.1, -1.0, 0.1],
@@ -95,7 +101,12 @@ def test_failed_points_are_recorded_and_do_not_stop_the_sweep(tmp_path):
         "name": "p{index}_{kind}",
     })
     out = tmp_path / "out"
-    res = run_sweep(sweep, out=out, n_workers=2, progress=False)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        res = run_sweep(sweep, out=out, scheduler=cluster.scheduler_address, progress=False)
+        with Client(cluster.scheduler_address) as client:  # still up after the sweep
+            assert len(client.scheduler_info()["workers"]) == 2
+    assert json.loads((out / "sweep.json").read_text())["scheduler"] == cluster.scheduler_address
     rows = {r["name"]: r for r in res.rows}
     assert list(rows) == ["p0_shear", "p1_shear", "p2_mesh"]
     assert rows["p0_shear"]["status"] in ("done", "steady") and rows["p0_shear"]["message"] == ""
@@ -200,5 +211,13 @@ def test_zhu2014_cases_and_sweeps_load():
                and p.case_data["capsule"]["aspect_ratio"] == pytest.approx(1 / 1.2)
                and p.case_data["capsule"]["axis"] == [0.0, 1.0, 0.0] for p in oblate)
     assert grid("area_tension.sweep.yaml") == [(0.05, None), (0.2, None), (0.3, None)]
+    # a capsule-only sweep shares one geometry; obstacle variants do not, and run grouped
+    assert len({p.geometry for p in sweeps["outlet_dy.sweep.yaml"].points}) == 1
+    mixed = load_sweep({"base": "stiff_Ca0.05_h0.015.yaml",
+                        "vary": {"capsule.Ca": [0.05, 0.3],
+                                 "scene.obstacle.stretch": [1.0, 2.0]}}, base_dir=ZHU)
+    assert len({p.geometry for p in mixed.points}) == 2
+    assert [p.values["scene.obstacle.stretch"] for p in execution_order(mixed.points)] == \
+        [1.0, 1.0, 2.0, 2.0]
     readme = (ZHU / "README.md").read_text()
     assert all(p.name in readme for p in files)
