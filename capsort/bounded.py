@@ -32,6 +32,7 @@ import numpy as np
 
 from .capsule_problem import CapsuleProblem, reference_shape
 from .case import default_outlet_station
+from .geometry.distance import BoundaryDistance
 from .geometry.surface import CapsuleSurface
 from .solvers.ggem import default_alpha, global_free_velocity
 from .stepping import NumericalTrouble
@@ -54,8 +55,10 @@ class BoundedVelocity:
         Capillary number ``μU/Gs``.
     """
 
-    def __init__(self, flow, ggem, single_layer, Ca: float, source_degree: int | None = None):
+    def __init__(self, flow, ggem, single_layer, Ca: float, source_degree: int | None = None,
+                 repulsion=None):
         self.flow = flow
+        self.repulsion = repulsion
         self.ggem = ggem
         self.sl = single_layer
         self.Ca = float(Ca)
@@ -83,6 +86,8 @@ class BoundedVelocity:
         self.calls += 1
         shape = surf.grid.shape
         X = surf.points()
+        if self.repulsion is not None:
+            traction = traction + self.repulsion(X).T.reshape(shape)
         t0 = time.perf_counter()
         u_sl = self.sl.on_surface(surf, traction).reshape(3, -1).T
         t1 = time.perf_counter()
@@ -107,6 +112,44 @@ class BoundedVelocity:
                              f"(crossed a wall), first at {np.round(X[k], 3).tolist()}")
         u = u_inf + (u_sl - u_gf + parts.global_) / self.Ca
         return u.T.reshape(shape)
+
+
+class WallRepulsion:
+    """Short-range wall repulsion: a numerical stand-in for unresolved lubrication.
+
+    Traction on the fluid at a membrane node a distance ``d < d0`` from a wall::
+
+        f = Ca * strength * (1 - d/d0)**2 * n_wall      (units Gs/a)
+
+    with ``n_wall`` the unit vector from the closest wall point to the node.
+    Scaled by ``Ca`` so that the velocity it induces, ``~ f l / (4π Ca)`` over a
+    patch of size ``l``, does not depend on the capsule's stiffness.  The GGEM
+    wall correction treats the membrane as point forces, which cannot resolve
+    the lubrication film once the gap falls below the node spacing; without
+    this term nodes then cross the wall and the run stops.  It is zero for
+    every node farther than ``d0`` from the walls (the summary reports the
+    smallest gap, so a run where it acted is visible).
+
+    Parameters
+    ----------
+    walls : capsort.geometry.distance.BoundaryDistance
+    Ca : float
+    strength : float
+        Dimensionless amplitude (default 100: stops an approach at speed ~U).
+    range_ : float
+        ``d0`` in units of ``a``.
+    """
+
+    def __init__(self, walls, Ca: float, strength: float = 100.0, range_: float = 0.15):
+        self.walls = walls
+        self.amplitude = float(Ca) * float(strength)
+        self.d0 = float(range_)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """Traction ``(n, 3)`` at the nodes ``points (n, 3)``."""
+        d, n = self.walls.query(points)
+        s = np.clip(1.0 - d / self.d0, 0.0, None)
+        return (self.amplitude * s * s)[:, None] * n
 
 
 class LeftDomain(RuntimeError):
@@ -135,28 +178,6 @@ def release_center(case) -> np.ndarray:
     else:
         x0 = -s.duct_length / 2 + 3.0 if c.x_ini is None else c.x_ini
     return np.array([x0, c.h_ini, 0.0])
-
-
-class WallDistance:
-    """Distance from points to the nearest no-slip wall, via a KD-tree of wall samples.
-
-    The wall triangles are sampled at their vertices, edge midpoints and
-    centroids, so the distance is exact to within about a third of the wall
-    element size (an upper bound); it is a diagnostic, not used in the physics.
-    """
-
-    def __init__(self, mesh):
-        from scipy.spatial import cKDTree
-
-        tri = mesh.boundaries["wall"]
-        P = mesh.points
-        a, b, c = P[tri[:, 0]], P[tri[:, 1]], P[tri[:, 2]]
-        samples = np.vstack([P[np.unique(tri)], (a + b) / 2, (b + c) / 2, (c + a) / 2,
-                             (a + b + c) / 3])
-        self.tree = cKDTree(samples)
-
-    def __call__(self, points: np.ndarray) -> float:
-        return float(self.tree.query(points)[0].min())
 
 
 class BoundedRun:
@@ -188,10 +209,13 @@ class BoundedRun:
                                                   nm.ggem_cutoff)
         self.ggem = GGEMSolver(self.op, self.alpha, self.cutoff)
         self.sl = SingleLayer(nm.degree, nthreads=nm.nthreads)
-        self.velocity = BoundedVelocity(self.flow, self.ggem, self.sl, c.Ca)
+        self.walls = BoundaryDistance(self.mesh, "wall")
+        repulsion = (WallRepulsion(self.walls, c.Ca, nm.wall_repulsion, nm.wall_repulsion_range)
+                     if nm.wall_repulsion > 0 else None)
+        self.velocity = BoundedVelocity(self.flow, self.ggem, self.sl, c.Ca,
+                                        repulsion=repulsion)
         center = release_center(case)
         ref = reference_shape(c.shape, nm.degree, c.aspect_ratio, c.axis, center)
-        self.walls = WallDistance(self.mesh)
         self._check_start(ref)
 
         mkw = dict(law=c.law, Cb=c.Cb, skalak_C=c.skalak_C, prestress=c.prestress,
@@ -324,8 +348,8 @@ class BoundedRun:
 
         status, message = "done", None
         try:
-            integrate(prob.rhs, y0, t0, nm.t_end, method="bs23", dt=dt0 or 1e-3,
-                      dt_max=0.25, rtol=0.0, atol=STEP_TOL, post_step=post, check=check,
+            integrate(prob.rhs, y0, t0, nm.t_end, method=nm.time_scheme, dt=dt0 or 1e-3,
+                      dt_max=0.25, rtol=0.0, atol=nm.step_tol, post_step=post, check=check,
                       callbacks=[on_step])
         except NumericalTrouble as exc:
             status, message = "failed", str(exc)
@@ -360,7 +384,6 @@ class BoundedRun:
 
 
 SAMPLE_DT = 0.05  # flow times between rows of the time series
-STEP_TOL = 2e-4  # absolute tolerance of the embedded error (coefficients of x, units a)
 MAX_AREA_CHANGE = 5.0  # A/A0 - 1 beyond which the run is stopped as runaway
 
 

@@ -140,13 +140,23 @@ class Numerics(_Section):
     degree: Annotated[int, Field(ge=4, le=64)] = 16
     upsample: Annotated[int, Field(ge=4, le=128)] | None = None  # de-aliasing degree
     t_end: Positive = 100.0
-    dt: Positive | None = None  # fixed step; default: adaptive from the stability estimate
-    dt_safety: Annotated[float, Field(gt=0, le=2)] = 0.5
+    time_scheme: Literal["bs23", "rk3", "rk4"] = "bs23"  # rk3/rk4 need a fixed dt
+    dt: Positive | None = None  # bs23: first step; rk3/rk4: the fixed step
+    step_tol: Positive = 2e-4  # bs23: absolute error per step of the position coefficients (a)
     volume_correction: bool = False
     ggem_alpha: Positive | None = None
     ggem_cutoff: Positive | None = None
     solver: Literal["auto", "minres", "direct"] = "auto"
+    wall_repulsion: NonNegative = 100.0  # short-range wall repulsion strength (0: off)
+    wall_repulsion_range: Positive = 0.15  # its range d0 (a)
     nthreads: Annotated[int, Field(ge=1, le=64)] = 1
+
+
+    @model_validator(mode="after")
+    def _fixed_step(self) -> Numerics:
+        if self.time_scheme != "bs23" and self.dt is None:
+            raise ValueError(f"numerics.dt: required with time_scheme {self.time_scheme!r}")
+        return self
 
 
 class Output(_Section):

@@ -12,7 +12,7 @@ the nodal velocity) is exactly nodal advection followed by a projection on
 degree ``p``, which is the de-aliasing filter of Zhao et al. (2010) applied
 every stage; it keeps the highest modes from accumulating aliasing errors.
 
-Diagnostics (sampled every ``sample_dt``): centroid, area, volume,
+Diagnostics (sampled every ``sample_dt``): centroid, extent (length along x, y, z), area, volume,
 ``max_tension`` (``max(tau1, tau2)/Gs``), Taylor deformation ``D = (L - B)/(L + B)``
 and inclination of the long axis to ``x`` (degrees), ``L, B`` the semi-axes in
 the shear plane of the ellipsoid with the same second moments of volume:
@@ -38,7 +38,8 @@ __all__ = ["ShearResult", "run_shear", "taylor_deformation", "ShearProblem"]
 
 log = logging.getLogger(__name__)
 
-SERIES = ("t", "centroid", "area", "volume", "max_tension", "taylor_D", "inclination")
+SERIES = ("t", "centroid", "extent", "area", "volume", "max_tension", "taylor_D",
+          "inclination")
 
 
 def taylor_deformation(surface: CapsuleSurface) -> tuple[float, float]:
@@ -82,6 +83,7 @@ class ShearResult:
     p: int
     t: np.ndarray
     centroid: np.ndarray
+    extent: np.ndarray
     area: np.ndarray
     volume: np.ndarray
     max_tension: np.ndarray
@@ -282,6 +284,10 @@ def run_shear(
         D, inc = taylor_deformation(surf)
         series["t"].append(t)
         series["centroid"].append(surf.centroid())
+        # length along x, y, z from a dense grid (degree >= 64: the GL nodes nearest the
+        # parametric poles, where z extremes sit, are within 0.04 rad -> error < 1e-3)
+        Xf = surf.upsample(max(4 * surf.p, 64)).grid.reshape(3, -1)
+        series["extent"].append(Xf.max(axis=1) - Xf.min(axis=1))
         series["area"].append(surf.area())
         series["volume"].append(surf.volume())
         series["max_tension"].append(prob.membrane.max_tension(surf))

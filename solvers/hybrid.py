@@ -41,7 +41,7 @@ from scipy.spatial import cKDTree
 from .ggem import default_cutoff, global_free_velocity, local_velocity
 from .smoothed_force import SmoothedForceAssembler
 
-__all__ = ["GGEMSolver", "GGEMParts"]
+__all__ = ["GGEMSolver", "GGEMParts", "median_edge_length"]
 
 
 @dataclass
@@ -254,3 +254,24 @@ class GGEMSolver:
     def reset(self) -> None:
         """Forget the warm start (e.g. after the scene changed discontinuously)."""
         self._last = None
+
+
+def median_edge_length(points, tets, center=None, radius=None) -> float:
+    """Median tetrahedron edge length (``a``), optionally of edges within a ball.
+
+    This is the ``h`` of the rule ``α h ≤ 1/√2`` as measured in the benchmark
+    (gmsh's edges come out ~1.3 times the nominal size field, so pass the
+    measured value, not the size-field setting, to
+    :func:`capsort.solvers.ggem.default_alpha`).
+    """
+    points = np.asarray(points, dtype=float)
+    tets = np.asarray(tets)
+    pairs = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+    e = np.unique(np.sort(np.concatenate([tets[:, list(p)] for p in pairs]), axis=1), axis=0)
+    a, b = points[e[:, 0]], points[e[:, 1]]
+    length = np.linalg.norm(a - b, axis=1)
+    if center is not None:
+        mid = 0.5 * (a + b)
+        keep = np.linalg.norm(mid - np.asarray(center, dtype=float), axis=1) <= radius
+        length = length[keep]
+    return float(np.median(length))

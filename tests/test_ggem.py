@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import skfem
-
 from capsort.solvers import ggem
 from capsort.solvers.ggem import (
     apply_global,
@@ -236,3 +235,151 @@ def test_smoothed_force_source_on_node_and_weights(p2_box):
     b = nodal.assemble(y, np.array([[0.0, 0.0, 2.0]]), weights=np.array([0.5]))
     total = [b[basis.nodal_dofs[c]].sum() + b[basis.edge_dofs[c]].sum() for c in range(3)]
     np.testing.assert_allclose(total, [0, 0, 1.0], atol=2e-5)
+
+
+# ------------------------------------------------------------ FE-GGEM
+# One wall-bounded box serves every FE test: no-slip plane z = 0 (the Blake wall),
+# far faces at distance >= 3.5 from the sources, mesh refined (nominal 0.35,
+# median edge ~0.45) in a ball around the sources.  MINRES to 1e-7: the solver
+# error is far below the ~1 % discretisation error being measured.
+BOX_LOWER, BOX_UPPER = (-4.0, -4.0, 0.0), (4.0, 4.0, 5.0)
+BALL = ((0.0, 0.0, 1.5), 2.5, 0.35)
+
+
+@pytest.fixture(scope="module")
+def wall_box():
+    from capsort.geometry.box import build_box
+    from capsort.solvers.hybrid import median_edge_length
+    from capsort.solvers.stokes import StokesOperator
+
+    mesh = build_box(BOX_LOWER, BOX_UPPER, h=1.0, refine_ball=BALL)
+    op = StokesOperator(mesh, method="minres", rtol=1e-7)
+    h = median_edge_length(mesh.points, mesh.tets, BALL[0], 2.0)
+    return op, h
+
+
+def _ball_points(center, rmin, rmax, n=150, seed=1):
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    return np.asarray(center) + d * rng.uniform(rmin, rmax, size=(n, 1))
+
+
+def _rel_errors(got, ref):
+    """(rms error / rms |ref|, max error / max |ref|) over the sample points.
+
+    Not pointwise relative: near the wall Blake's velocity itself goes to zero.
+    """
+    err = np.linalg.norm(got - ref, axis=1)
+    scale = np.linalg.norm(ref, axis=1)
+    return float(np.sqrt(np.mean(err**2) / np.mean(scale**2))), float(err.max() / scale.max())
+
+
+def test_global_problem_in_box_reproduces_free_space_kernel(wall_box):
+    """FE solve with load F g and Dirichlet G_g·F on all faces gives G_g·F inside.
+
+    Measured (median edge 0.45, α h = 0.71): rms relative error 2e-3, max 6e-3.
+    """
+    op, h = wall_box
+    alpha = ggem.default_alpha(h)
+    y = np.array([[0.1, -0.05, 1.6]])
+    F = np.array([[0.6, -0.3, 1.0]])
+    solver = GGEMSolver(op, alpha)
+    load = solver.assembler.assemble(y, F)
+    exact = op.interpolate(lambda x: apply_global(x.T - y, np.broadcast_to(F, x.T.shape), alpha).T)
+    sol = op.solve(load=load, dirichlet=exact)
+    pts = _ball_points(y[0], 0.0, 1.4)
+    got, inside = op.evaluate(sol.u, pts)
+    assert inside.all()
+    rms, mx = _rel_errors(got, apply_global(pts - y, np.broadcast_to(F, pts.shape), alpha))
+    print(f"global in box: rms {rms:.2e} max {mx:.2e}")
+    assert rms < 1e-2 and mx < 2.5e-2, (rms, mx)
+
+
+@pytest.mark.parametrize(
+    "height",
+    [1.0, pytest.param(2.0, marks=pytest.mark.slow), pytest.param(3.0, marks=pytest.mark.slow)],
+)
+def test_blake_parallel_and_normal(wall_box, height):
+    """Point force at ``height`` above the no-slip plane vs Blake's image system.
+
+    The far faces get Blake's velocity (the finite box is then exact), so what is
+    measured is the GGEM error: local sum + P2 solve of the smoothed problem.
+    Measured at the default α (α h = 1/√2, median edge 0.45): height 1: rms
+    0.59 % (parallel) / 1.03 % (normal), max 0.66 % / 1.5 %; height 3: rms
+    0.42 % / 0.47 %, max 0.45 % / 0.51 %.  Tolerances: about twice that.
+    """
+    op, h = wall_box
+    solver = GGEMSolver(op, ggem.default_alpha(h))
+    y = np.array([[0.0, 0.0, height]])
+    pts = _ball_points(y[0], 0.3, 0.95 * min(height, 1.5))
+    for F in (np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])):
+        u = solver.velocity(y, F, pts, boundary_velocity=lambda x, F=F: blake_velocity(y, F, x))
+        rms, mx = _rel_errors(u, blake_velocity(y, F, pts))
+        print(f"Blake h={height} F={F[0]}: rms {rms:.2e} max {mx:.2e}")
+        assert rms < 2.5e-2 and mx < 4e-2, (F, height, rms, mx)
+
+
+def test_total_velocity_independent_of_alpha(wall_box):
+    """Three α: the total velocity of three forces changes only by the FE error.
+
+    No-slip on every face; α = 0.6, 0.8, 1 × default.  Measured spread (rms
+    relative, over α pairs): 2.1e-3, 3.9e-3, 5.8e-3 — the size of the Blake error.
+    """
+    op, h = wall_box
+    rng = np.random.default_rng(3)
+    y = np.array([[0.0, 0.0, 1.5], [0.5, 0.3, 1.2], [-0.4, 0.2, 2.0]])
+    F = rng.normal(size=(3, 3))
+    pts = _ball_points((0.0, 0.1, 1.6), 0.4, 1.0)
+    pts = pts[np.min(np.linalg.norm(pts[:, None] - y[None], axis=2), axis=1) > 0.3]
+    alpha0 = ggem.default_alpha(h)
+    vel = [GGEMSolver(op, a).velocity(y, F, pts) for a in (0.6 * alpha0, 0.8 * alpha0, alpha0)]
+    for a in range(3):
+        for b in range(a):
+            rms, _ = _rel_errors(vel[a], vel[b])
+            print(f"alpha spread {a},{b}: rms {rms:.2e}")
+            assert rms < 1.5e-2, (a, b, rms)
+    # while the split itself moves: the local share changes by far more than that
+    l1 = local_velocity(y, F, pts, 0.6 * alpha0)
+    l2 = local_velocity(y, F, pts, alpha0)
+    assert _rel_errors(l1, l2)[0] > 0.2
+
+
+def test_no_slip_and_stresslet_decay(wall_box):
+    """Total velocity vanishes on the wall; a force-free pair decays faster.
+
+    On the plane z = 0 the total velocity is ``u_l + u_g`` with ``u_g = −u_l`` at
+    the DOFs: between DOFs it is the P2 interpolation error of ``u_l``, measured
+    4.5e-5 of the velocity 0.5 from the source.  A pair +F, −F at distance 0.4
+    along F (stresslet, no net force or torque) parallel to the wall decays
+    faster than a single force: at 0.8–1.8 from the sources (height 1.5, not yet
+    the far field) the log-log slopes are −1.63 and −1.98, as Blake's.
+    """
+    op, h = wall_box
+    solver = GGEMSolver(op, ggem.default_alpha(h))
+    y1 = np.array([[0.0, 0.0, 1.5]])
+    F1 = np.array([[1.0, 0.0, 0.0]])
+    yp = np.array([[0.2, 0.0, 1.5], [-0.2, 0.0, 1.5]])
+    Fp = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    rng = np.random.default_rng(5)
+    wall = np.column_stack([rng.uniform(-1.5, 1.5, 100), rng.uniform(-1.5, 1.5, 100),
+                            np.full(100, 1e-12)])
+    u_near = np.linalg.norm(solver.velocity(y1, F1, y1 + [[0.0, 0.5, 0.0]]))
+    u_wall = solver.velocity(y1, F1, wall)
+    assert np.nanmax(np.abs(u_wall)) < 5e-4 * u_near
+    # decay along y (perpendicular to F), in the plane of the sources
+    dist = np.array([0.8, 1.2, 1.8])
+    line = np.column_stack([np.zeros(3), dist, np.full(3, 1.5)])
+    single = np.linalg.norm(solver.velocity(y1, F1, line), axis=1)
+    pair = np.linalg.norm(solver.velocity(yp, Fp, line), axis=1)
+    slope_single = np.polyfit(np.log(dist), np.log(single), 1)[0]
+    slope_pair = np.polyfit(np.log(dist), np.log(pair), 1)[0]
+    print("wall", np.nanmax(np.abs(u_wall)) / u_near, "slopes", slope_single, slope_pair)
+    assert slope_pair < slope_single - 0.25, (slope_single, slope_pair)
+    for ys, Fs, slope in ((y1, F1, slope_single), (yp, Fp, slope_pair)):
+        ref = np.linalg.norm(blake_velocity(ys, Fs, line), axis=1)
+        assert abs(np.polyfit(np.log(dist), np.log(ref), 1)[0] - slope) < 0.08
+    # and both agree with Blake (no-slip far faces, 3.5 away: a few % there)
+    for ys, Fs, u in ((y1, F1, single), (yp, Fp, pair)):
+        ref = np.linalg.norm(blake_velocity(ys, Fs, line), axis=1)
+        assert np.max(np.abs(u / ref - 1)) < 0.15, (u, ref)

@@ -152,6 +152,8 @@ def test_shear_small_deformation_Ca001_short():
     r = run_shear(0.01, p=8, t_end=1.0, sample_dt=0.1)
     assert abs(r.taylor_D[-1] / (25 / 12 * 0.01) - 1) < 0.03, r.taylor_D[-1]
     assert abs(r.inclination[-1] - 45.0) < 2.0  # small deformation: 45 degrees
+    # extent: the vorticity-axis length stays ~2 while the in-plane ones split
+    assert r.extent.shape == (len(r.t), 3) and abs(r.extent[-1, 2] - 2.0) < 2e-3
 
 
 def test_fixed_step_rule_and_runaway_detection():

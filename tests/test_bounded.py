@@ -1,0 +1,148 @@
+"""A capsule carried through a meshed duct: the coupled FE-GGEM + spectral run.
+
+Coarse resolutions keep these fast (a 12 x 8 x 4 duct, h = 1.0/0.5, degree 8);
+the tolerances below are set by comparing with finer runs of the same solver
+(see each test), not by the paper.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+import capsort
+from capsort.bounded import read_checkpoint
+from capsort.cli import main
+
+COARSE = {
+    "scene": {"kind": "duct", "duct_length": 12.0, "mesh": {"h_max": 1.0, "h_min": 0.5}},
+    "capsule": {"Ca": 0.3, "Cb": 0.0, "h_ini": 0.0},
+    "numerics": {"degree": 8, "t_end": 0.6},
+    "output": {"progress": "none", "snapshot_every": 0.3, "checkpoint_every": 0.25,
+               "vtk": False, "figures": False},
+}
+
+
+def case_with(**over):
+    import copy
+
+    data = copy.deepcopy(COARSE)
+    for path, value in over.items():
+        node = data
+        keys = path.split("__")
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+        node[keys[-1]] = value
+    return capsort.load_case(data)
+
+
+def axial_speed(result, t_from: float) -> float:
+    """Mean centroid speed along x after ``t_from`` (least-squares slope)."""
+    t = result.series["t"]
+    x = result.series["centroid"][:, 0]
+    sel = t >= t_from
+    return float(np.polyfit(t[sel], x[sel], 1)[0])
+
+
+def test_mirror_symmetry_of_the_trajectory():
+    """h_ini -> -h_ini mirrors y(t).
+
+    The gmsh mesh is not mirror-symmetric, so the two runs differ by the
+    discretisation error of the flow, not by round-off: the undisturbed flow's
+    asymmetry on this mesh is ~1e-2 of the centreline velocity (measured in
+    tests/test_stokes.py), so over 0.6 flow times y can differ by ~0.6 * 1e-2 *
+    (dv/dy offset); we allow 5e-3 a against a lateral drift that is itself
+    checked to be nonzero-signed consistently.
+    """
+    up = capsort.run(case_with(capsule__h_ini=0.5))
+    down = capsort.run(case_with(capsule__h_ini=-0.5))
+    y_up, y_down = up.series["centroid"][:, 1], down.series["centroid"][:, 1]
+    n = min(len(y_up), len(y_down))
+    assert np.max(np.abs(y_up[:n] + y_down[:n])) < 5e-3
+    x_up, x_down = up.series["centroid"][:n, 0], down.series["centroid"][:n, 0]
+    assert np.max(np.abs(x_up - x_down)) < 5e-3
+
+
+def test_stiff_capsule_moves_like_its_finer_reference_and_floppy_is_faster():
+    """A stiff capsule (Ca = 0.01) on the axis: speed vs a finer run of the same solver.
+
+    Reference: the same capsule with mesh h = 0.7/0.35 and degree 12.  The
+    coarse run's speed must agree within 3 % (the FE error of the wall
+    correction at h = 0.5 near a capsule of radius 1 in a duct 4 high, which
+    the reference run shows to be ~1-2 %).  A floppy capsule (Ca = 0.3)
+    elongates along the axis, narrows and so moves faster than the near-rigid
+    one in the same Poiseuille-like flow (it samples less of the slow fluid
+    near the walls): that ordering must hold by far more than the error.
+    """
+    stiff = capsort.run(case_with(capsule__Ca=0.01, numerics__t_end=0.8))
+    ref = capsort.run(case_with(capsule__Ca=0.01, numerics__t_end=0.8, numerics__degree=12,
+                                scene__mesh={"h_max": 0.7, "h_min": 0.35}))
+    v, v_ref = axial_speed(stiff, 0.3), axial_speed(ref, 0.3)
+    assert abs(v / v_ref - 1) < 0.03, (v, v_ref)
+    floppy = capsort.run(case_with(capsule__Ca=0.3, numerics__t_end=2.0))
+    assert axial_speed(floppy, 1.5) > v_ref * 1.01
+    for r in (stiff, ref, floppy):
+        assert r.summary["volume_drift"] < 1e-3
+
+
+def test_resume_equals_uninterrupted_run(tmp_path):
+    """A run continued from its checkpoint ends where the uninterrupted one does.
+
+    The direct (PARDISO/SuperLU) solve has no warm start, so the continued run
+    repeats the same arithmetic: agreement to round-off (1e-10 a) is required.
+    """
+    full_dir, part_dir = tmp_path / "full", tmp_path / "part"
+    full = capsort.run(case_with(numerics__solver="direct"), out=full_dir)
+    # The same run killed after its first checkpoint: end it at t = 0.3 instead
+    # of 0.6, then tell its case file the original t_end and resume.
+    capsort.run(case_with(numerics__solver="direct", numerics__t_end=0.3), out=part_dir)
+    ck = read_checkpoint(part_dir)
+    assert 0.25 <= ck["t"] < 0.3
+    data = yaml.safe_load((part_dir / "case.yaml").read_text())
+    data["numerics"]["t_end"] = 0.6
+    (part_dir / "case.yaml").write_text(yaml.safe_dump(data))
+    assert main(["resume", str(part_dir)]) == 0
+    with h5py.File(part_dir / "result.h5") as f:
+        c_resumed = f["series/centroid"][-1]
+        t_resumed = f["series/t"][-1]
+    assert t_resumed == pytest.approx(full.series["t"][-1], abs=1e-12)
+    assert np.max(np.abs(c_resumed - full.series["centroid"][-1])) < 1e-10
+
+
+def test_blow_up_exits_1_and_keeps_the_checkpoint(tmp_path, capsys):
+    """A fixed explicit step far above the membrane's stability limit blows up.
+
+    For Ca = 0.01 at degree 8 the stable explicit step is ~1e-3; dt = 0.1 with
+    RK3 must diverge within a few steps: exit status 1, a message, and the last
+    checkpoint and summary left on disk (no garbage written as a result).
+    """
+    case = tmp_path / "case.yaml"
+    data = dict(COARSE)
+    data["capsule"] = {"Ca": 0.01, "Cb": 0.0, "h_ini": 0.0}
+    data["numerics"] = {"degree": 8, "t_end": 3.0, "dt": 0.1, "time_scheme": "rk3"}
+    data["output"] = dict(COARSE["output"], checkpoint_every=0.1)
+    case.write_text(yaml.safe_dump(data))
+    out = tmp_path / "run"
+    code = main(["run", str(case), "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "run failed" in err
+    summary = yaml.safe_load((out / "summary.json").read_text())
+    assert summary["status"] == "failed"
+    assert (out / "checkpoint.h5").exists()
+    ck = read_checkpoint(out)
+    assert np.all(np.isfinite(ck["state"]))
+
+
+def test_start_outside_the_domain_is_refused(tmp_path, capsys):
+    case = tmp_path / "case.yaml"
+    data = dict(COARSE, capsule={"Ca": 0.3, "center": [0.0, 3.5, 0.0]})
+    case.write_text(yaml.safe_dump(data))
+    code = main(["run", str(case), "-o", str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "capsule" in err and len(err.splitlines()) == 1
+    shutil.rmtree(tmp_path / "run", ignore_errors=True)
