@@ -71,6 +71,7 @@ class BoundedVelocity:
                         "undisturbed": 0.0}
         self.calls = 0
         self.last_parts = None
+        self.left_domain = None
 
     def sources(self, surf: CapsuleSurface, traction: np.ndarray):
         """Point forces ``F_j = f_j w_j`` (n, 3) at the source grid nodes ``y_j`` (n, 3)."""
@@ -106,12 +107,21 @@ class BoundedVelocity:
             self.timings[f"ggem.{k}"] = self.timings.get(f"ggem.{k}", 0.0) + v
         self.last_parts = parts
         out = ~(inside & parts.inside)
-        if np.any(out):
-            k = int(np.argmax(out))
-            raise LeftDomain(f"{int(out.sum())} membrane node(s) left the fluid domain "
-                             f"(crossed a wall), first at {np.round(X[k], 3).tolist()}")
         u = u_inf + (u_sl - u_gf + parts.global_) / self.Ca
+        if np.any(out):
+            # A trial Runge–Kutta stage may overshoot a wall: NaN makes the integrator
+            # reject the step and retry smaller; an accepted state is checked by
+            # ``outside_nodes``, which ends the run.
+            k = int(np.argmax(out))
+            self.left_domain = (f"{int(out.sum())} membrane node(s) left the fluid domain "
+                                f"(crossed a wall), first at {np.round(X[k], 3).tolist()}")
+            u[out] = np.nan
         return u.T.reshape(shape)
+
+    def outside_nodes(self, surf: CapsuleSurface) -> int:
+        """Number of nodes of ``surf`` outside the fluid domain."""
+        _, inside = self.flow.evaluate(surf.points())
+        return int(np.count_nonzero(~inside))
 
 
 class WallRepulsion:
@@ -150,10 +160,6 @@ class WallRepulsion:
         d, n = self.walls.query(points)
         s = np.clip(1.0 - d / self.d0, 0.0, None)
         return (self.amplitude * s * s)[:, None] * n
-
-
-class LeftDomain(RuntimeError):
-    """Membrane nodes outside the mesh: the capsule crossed a wall or left the domain."""
 
 
 def ggem_parameters(mesh_params: dict, alpha: float | None, cutoff: float | None):
@@ -204,7 +210,8 @@ class BoundedRun:
         c, nm = case.capsule, case.numerics
         self.mesh = build_mesh(case)
         self.op = stokes_operator(self.mesh, nm.solver)
-        self.flow = undisturbed_flow(self.op, self.mesh, mean_velocity=1.0)
+        self.mesh = self.op.domain  # the cached operator's own mesh object
+        self.flow = undisturbed_flow(self.op, mean_velocity=1.0)
         self.alpha, self.cutoff = ggem_parameters(self.mesh.params, nm.ggem_alpha,
                                                   nm.ggem_cutoff)
         self.ggem = GGEMSolver(self.op, self.alpha, self.cutoff)
@@ -295,6 +302,8 @@ class BoundedRun:
         V0 = self.reference.volume()
         ev = dict(sample=t0 + SAMPLE_DT, snap=t0 + outp.snapshot_every,
                   ckpt=t0 + outp.checkpoint_every, stop=None, outlet_dy=None, steps=steps0)
+        if checkpoint is not None:  # continue the same sampling and snapshot times
+            ev.update(sample=checkpoint["next_sample"], snap=checkpoint["next_snap"])
         label = f"{self.case.scene.kind} Ca={self.case.capsule.Ca:g}"
         bar = Progress(nm.t_end, progress_mode, label=label)
 
@@ -328,16 +337,21 @@ class BoundedRun:
                 snaps.append(surface_snapshot(t, surf, prob.membrane))
                 ev["snap"] = t + outp.snapshot_every
             if out is not None and t >= ev["ckpt"] - 1e-12:
-                write_checkpoint(out, t, y, getattr(info, "dt_next", info.dt), ev["steps"],
-                                 series, snaps, wall_before + time.perf_counter() - wall0)
+                write_checkpoint(out, t, y, info.dt_next, ev["steps"], series, snaps,
+                                 wall_before + time.perf_counter() - wall0,
+                                 next_sample=ev["sample"], next_snap=ev["snap"])
                 ev["ckpt"] = t + outp.checkpoint_every
             bar.update(t, x=float(c[0]), y=float(c[1]), dt=float(info.dt))
             return None
 
         def check(t, y):
-            rel = prob.surface(y).area() / A0 - 1.0
+            surf = prob.surface(y)
+            rel = surf.area() / A0 - 1.0
             if not np.isfinite(rel) or rel > MAX_AREA_CHANGE:
                 raise NumericalTrouble(f"area runaway (A/A0 - 1 = {rel:.3g})", t, y)
+            n_out = self.velocity.outside_nodes(surf)
+            if n_out:
+                raise NumericalTrouble(f"{n_out} membrane node(s) crossed a wall", t, y)
 
         post = None
         if nm.volume_correction:
@@ -348,16 +362,16 @@ class BoundedRun:
 
         status, message = "done", None
         try:
-            integrate(prob.rhs, y0, t0, nm.t_end, method=nm.time_scheme, dt=dt0 or 1e-3,
-                      dt_max=0.25, rtol=0.0, atol=nm.step_tol, post_step=post, check=check,
-                      callbacks=[on_step])
+            res = integrate(prob.rhs, y0, t0, nm.t_end, method=nm.time_scheme, dt=dt0 or 1e-3,
+                            dt_max=0.25, rtol=0.0, atol=nm.step_tol, post_step=post,
+                            check=check, callbacks=[on_step])
+            if series["t"][-1] < res.t:  # the final state is always a row
+                record(res.t, prob.surface(res.state), np.nan)
         except NumericalTrouble as exc:
             status, message = "failed", str(exc)
-            log.error("run failed: %s (the last checkpoint is kept)", exc)
-        except LeftDomain as exc:
-            status = "failed"
-            message = f"after t = {series['t'][-1]:.6g}: {exc}"
-            log.error("run failed %s (the last checkpoint is kept)", message)
+            if self.velocity.left_domain and "collapsed" in str(exc):
+                message += f" (last trial stage: {self.velocity.left_domain})"
+            log.error("run failed: %s (the last checkpoint is kept)", message)
         finally:
             bar.close()
         wall = wall_before + time.perf_counter() - wall0
@@ -387,7 +401,8 @@ SAMPLE_DT = 0.05  # flow times between rows of the time series
 MAX_AREA_CHANGE = 5.0  # A/A0 - 1 beyond which the run is stopped as runaway
 
 
-def write_checkpoint(out: Path, t, state, dt_next, steps, series, snaps, wall) -> None:
+def write_checkpoint(out: Path, t, state, dt_next, steps, series, snaps, wall,
+                     next_sample: float, next_snap: float) -> None:
     """Write ``checkpoint.h5`` atomically (state, step size, series, snapshots)."""
     import h5py
 
@@ -396,7 +411,8 @@ def write_checkpoint(out: Path, t, state, dt_next, steps, series, snaps, wall) -
     with atomic_path(Path(out) / "checkpoint.h5") as tmp:
         with h5py.File(tmp, "w") as f:
             f.attrs.update(t=float(t), dt_next=float(dt_next), steps=int(steps),
-                           wall_time_s=float(wall))
+                           wall_time_s=float(wall), next_sample=float(next_sample),
+                           next_snap=float(next_snap))
             f.create_dataset("state", data=state)
             g = f.create_group("series")
             for k, v in series.items():
@@ -416,7 +432,8 @@ def read_checkpoint(out: Path) -> dict:
     import h5py
 
     with h5py.File(Path(out) / "checkpoint.h5", "r") as f:
-        ck = {k: f.attrs[k].item() for k in ("t", "dt_next", "steps", "wall_time_s")}
+        ck = {k: f.attrs[k].item() for k in ("t", "dt_next", "steps", "wall_time_s",
+                                             "next_sample", "next_snap")}
         ck["state"] = f["state"][()]
         ck["series"] = {k: list(f["series"][k][()]) for k in f["series"]}
         ck["snapshots"] = [

@@ -86,7 +86,7 @@ def cmd_flow(args) -> int:
     out = _out_dir(args, args.case, "flow")
     mesh = build_mesh(case)
     op = stokes_operator(mesh, case.numerics.solver)
-    flow = undisturbed_flow(op, mesh, mean_velocity=1.0)
+    flow = undisturbed_flow(op, mean_velocity=1.0)
     write_flow_vtu(out / "flow.vtu", op, flow.solution)
     flow_figure(out / "flow_z0.png", flow, mesh.params)
     sol = flow.solution
@@ -139,7 +139,11 @@ def cmd_plot(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    raise CaseError(f"{args.sweep}: capsort sweep is not available in this version (issue 6)")
+    from .sweep import run_sweep
+
+    res = run_sweep(args.sweep, out=args.out, scheduler=args.scheduler)
+    print(res.describe())
+    return EXIT_FAILED if res.failed else EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -170,7 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
     rs.set_defaults(func=cmd_resume)
     sw = sub.add_parser("sweep", help="run a parameter sweep")
     sw.add_argument("sweep")
-    sw.add_argument("--scheduler")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="dask scheduler to use (default: an embedded LocalCluster)")
+    sw.add_argument("-o", "--out", help="sweep directory (default runs/<sweep name>)")
     sw.set_defaults(func=cmd_sweep)
     return p
 

@@ -209,6 +209,10 @@ def run_shear(
     max_area_change: float = 5.0,
     nthreads: int = 1,
     progress: Callable[[float, float, StepInfo], None] | None = None,
+    upsample: int | None = None,
+    on_sample: Callable[[float, CapsuleSurface], None] | None = None,
+    snapshot_dt: float | None = None,
+    on_snapshot: Callable[[float, CapsuleSurface, Membrane], None] | None = None,
 ) -> ShearResult:
     """Run a capsule in simple shear ``u_inf = (y, 0, 0)`` and record its deformation.
 
@@ -248,9 +252,11 @@ def run_shear(
     volume_correction : bool
         After every step, move all nodes by the uniform normal displacement that
         restores the initial volume (logged in ``volume_corrections``).  Off by
-        default: the spectral single layer conserves volume to ~1e-6 over 10
-        shear times (see ``tests/test_shear.py``), so the correction would only
-        mask errors; switch it on for very long runs.
+        default: the volume drifts by only 2e-6 – 6e-5 over 10 shear times
+        (Ca = 0.01 … 0.6, p = 12 and 16; ``benchmarks/README.md``), which is the
+        size of the discretisation error, so correcting it would only mask the
+        error estimate; the drift is monitored every step (warning above 1e-3).
+        Switch it on for very long runs.
     sample_dt : float
         Interval of the recorded time series.
     steady_tol : float, optional
@@ -261,6 +267,13 @@ def run_shear(
     nthreads : int
     progress : callable ``(t, t_end, info)``, optional
         Called after every accepted step.
+    upsample : int, optional
+        De-aliasing degree of the membrane mechanics (default ``2p``).
+    on_sample : callable ``(t, surface)``, optional
+        Called whenever the time series is sampled (t = 0 included).
+    snapshot_dt, on_snapshot : float, callable ``(t, surface, membrane)``, optional
+        Surface snapshots for output, every ``snapshot_dt`` (t = 0 and the
+        final state included).
 
     Returns
     -------
@@ -271,7 +284,8 @@ def run_shear(
     """
     t_wall = time.perf_counter()
     ref = _reference_shape(shape, p, aspect_ratio, axis)
-    prob = ShearProblem(ref, Ca, dict(law=law, Cb=Cb, skalak_C=skalak_C, prestress=prestress),
+    prob = ShearProblem(ref, Ca, dict(law=law, Cb=Cb, skalak_C=skalak_C, prestress=prestress,
+                                      upsample=upsample),
                         nthreads=nthreads)
     A0, V0 = ref.area(), ref.volume()
     if dt is None and method == "bs23":
@@ -284,25 +298,40 @@ def run_shear(
         D, inc = taylor_deformation(surf)
         series["t"].append(t)
         series["centroid"].append(surf.centroid())
-        # length along x, y, z from a dense grid (degree >= 64: the GL nodes nearest the
-        # parametric poles, where z extremes sit, are within 0.04 rad -> error < 1e-3)
-        Xf = surf.upsample(max(4 * surf.p, 64)).grid.reshape(3, -1)
-        series["extent"].append(Xf.max(axis=1) - Xf.min(axis=1))
+        series["extent"].append(surf.extent())  # dense-grid max - min along x, y, z
         series["area"].append(surf.area())
         series["volume"].append(surf.volume())
         series["max_tension"].append(prob.membrane.max_tension(surf))
         series["taylor_D"].append(D)
         series["inclination"].append(inc)
+        if on_sample is not None:
+            on_sample(t, surf)
+
+    next_snap = [0.0]
+    last_snap = [None]
+
+    def snapshot(t, surf, final=False):
+        if on_snapshot is None or snapshot_dt is None or t == last_snap[0]:
+            return
+        if final or t >= next_snap[0] - 1e-9:
+            last_snap[0] = t
+            on_snapshot(t, surf, prob.membrane)
+            while next_snap[0] <= t + 1e-9:  # keep the snapshot times on a regular grid
+                next_snap[0] += snapshot_dt
 
     record(0.0, ref)
+    snapshot(0.0, ref)
     next_sample[0] = sample_dt
     counters = dict(steps=0, n_rhs=0, rejected=0)
 
     def sampler(t, y, info):
         counters.update(steps=info.step, n_rhs=info.n_rhs, rejected=info.rejected)
+        if on_snapshot is not None and snapshot_dt is not None and t >= next_snap[0] - 1e-9:
+            snapshot(t, prob.surface(y))
         if t >= next_sample[0] - 1e-9 or t >= t_end - 1e-9:
             record(t, prob.surface(y))
-            next_sample[0] = t + sample_dt
+            while next_sample[0] <= t + 1e-9:  # regular sampling grid, no drift
+                next_sample[0] += sample_dt
             if steady_tol is not None and t >= 2.0:
                 ts = np.asarray(series["t"])
                 Ds = np.asarray(series["taylor_D"])
@@ -360,6 +389,8 @@ def run_shear(
         trouble = exc
         status = f"failed: {exc.reason}"
         final = prob.surface(exc.state)
+    if on_snapshot is not None and snapshot_dt is not None:
+        snapshot(float(series["t"][-1]) if trouble is None else trouble.t, final, final=True)
     out = ShearResult(
         Ca=float(Ca), p=prob.p,
         **{k: np.asarray(v) for k, v in series.items()},

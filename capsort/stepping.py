@@ -75,6 +75,7 @@ class StepInfo:
     n_rhs: int
     rejected: int
     error: float | None = None
+    dt_next: float | None = None  # the step the controller proposes next (for checkpoints)
 
 
 @dataclass
@@ -323,7 +324,8 @@ def integrate(
         k1 = k_last
         steps += 1
         history.append(h)
-        info = StepInfo(step=steps, dt=h, n_rhs=n_rhs, rejected=rejected, error=err_norm)
+        info = StepInfo(step=steps, dt=h, n_rhs=n_rhs, rejected=rejected, error=err_norm,
+                        dt_next=dt)
         for cb in callbacks:
             if cb(t, y, info):
                 stop = True

@@ -57,13 +57,16 @@ def default_alpha(h: float, factor: float = H_ALPHA_RULE) -> float:
     Parameters
     ----------
     h : float
-        Mesh size (edge length of the velocity P1 skeleton, units of ``a``) in the
-        region the smoothed forces cover.
+        Mesh size (median tetrahedron edge length, units of ``a``) in the region
+        the smoothed forces cover — measure it
+        (:func:`capsort.solvers.hybrid.median_edge_length`); gmsh edges come out
+        ~1.35 times the nominal size-field value.
     factor : float
-        ``α h``; the default is the rule ``h = 1/(√2 α)``.  The Gaussian ``g`` is
-        then resolved by P2 elements to about 1 % in the Blake test (see
-        ``benchmarks/README.md``); smaller factors are more accurate and cost a
-        wider local sum.
+        ``α h``; the default is the rule ``h = 1/(√2 α)``.  Measured Blake error
+        (rms relative, benchmarks/README.md "GGEM"): 0.5–0.7 % at ``α h = 0.71``,
+        independent of ``h`` at fixed ``α h``; it scales like ``(α h)^3.4``
+        (1.7–1.9 % at 1.0, 0.2–0.3 % at 0.5, 0.05–0.26 % at 0.35).  Smaller
+        factors cost a wider local sum (``∝ (α h)^-3`` neighbours).
 
     Returns
     -------
@@ -217,6 +220,7 @@ def local_velocity(
     include_self: bool = False,
     tree: cKDTree | None = None,
     self_tol: float = 1e-12,
+    chunk_pairs: int = 2_000_000,
 ) -> np.ndarray:
     """Local velocity ``u_l(x_i) = Σ_j G_l(x_i − y_j)·F_j`` over neighbours.
 
@@ -238,6 +242,8 @@ def local_velocity(
         ``G_l`` is singular at ``r = 0``.
     tree : cKDTree, optional
         Tree of ``sources`` to reuse.
+    chunk_pairs : int
+        Rough bound on the (target, source) pairs handled at once.
 
     Returns
     -------
@@ -247,13 +253,35 @@ def local_velocity(
     forces = np.atleast_2d(np.asarray(forces, dtype=float))
     points = np.atleast_2d(np.asarray(points, dtype=float))
     cutoff = default_cutoff(alpha) if cutoff is None else cutoff
+    if tree is None and len(sources):
+        tree = cKDTree(sources)
+    out = np.zeros((len(points), 3))
+    # Targets in blocks so that the pair arrays stay ~chunk_pairs long (memory and
+    # cache: a capsule of 8000 points within one cut-off has 6.4e7 pairs).
+    density = len(sources) * min(1.0, (2 * cutoff) ** 3 / max(_extent_volume(sources), 1e-300))
+    block = max(1, int(chunk_pairs // max(1.0, density)))
+    for a in range(0, len(points), block):
+        out[a : a + block] = _local_block(sources, forces, points[a : a + block], alpha, cutoff,
+                                          mu, include_self, tree, self_tol)
+    return out
+
+
+def _extent_volume(x: np.ndarray) -> float:
+    """Volume of the bounding box of ``x`` (padded so flat clouds are not zero)."""
+    if len(x) == 0:
+        return 0.0
+    ext = np.ptp(x, axis=0)
+    return float(np.prod(ext + 1e-3 * max(ext.max(), 1.0)))
+
+
+def _local_block(sources, forces, points, alpha, cutoff, mu, include_self, tree, self_tol):
     i, j = neighbour_pairs(points, sources, cutoff, tree)
     r = points[i] - sources[j]
     d = np.sqrt(np.einsum("ij,ij->i", r, r))
     close = d <= self_tol
     if np.any(close):
         if include_self:
-            raise ValueError("a target coincides with a source: G_l is singular (include_self=True)")
+            raise ValueError("a target coincides with a source: G_l is singular there")
         keep = ~close
         i, j, r = i[keep], j[keep], r[keep]
     contrib = apply_local(r, forces[j], alpha, mu)

@@ -192,7 +192,9 @@ class SmoothedForceAssembler:
     def density_at_quadrature(self, sources, forces, elements, j, e_local):
         """``f(x_q)`` at the quadrature points of ``elements``, ``(n_el, nq, 3)``."""
         nq = len(self._w)
-        xq = self._x0[elements][:, None, :] + np.einsum("eab,qb->eqa", self._jac[elements], self._xi)
+        xq = self._x0[elements][:, None, :] + np.einsum(
+            "eab,qb->eqa", self._jac[elements], self._xi
+        )
         dens = np.zeros((len(elements) * nq, 3))
         step = max(1, self.chunk // nq)
         for a in range(0, len(j), step):
@@ -240,8 +242,11 @@ class SmoothedForceAssembler:
         elements, e_local = np.unique(e, return_inverse=True)
         dens = self.density_at_quadrature(sources, forces, elements, j, e_local)
         # b_e[k, c] = |J| Σ_q w_q φ_k(q) f_c(q)
-        be = np.einsum("kq,eqc->ekc", self._phi * self._w[None], dens) * self._detj[elements][:, None, None]
-        return b + np.bincount(self._edofs[elements].ravel(), weights=be.ravel(), minlength=self.n_dofs)
+        be = np.einsum("kq,eqc->ekc", self._phi * self._w[None], dens)
+        be *= self._detj[elements][:, None, None]
+        return b + np.bincount(
+            self._edofs[elements].ravel(), weights=be.ravel(), minlength=self.n_dofs
+        )
 
     def nodal_density(self, sources, forces, chunk_sources: int = 500) -> np.ndarray:
         """``f(x_k) = Σ_j F_j g(x_k − y_j)`` at the scalar P2 nodes, ``(n_nodes, 3)``.

@@ -8,6 +8,10 @@ the tolerances below are set by comparing with finer runs of the same solver
 from __future__ import annotations
 
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import h5py
 import numpy as np
@@ -90,26 +94,41 @@ def test_stiff_capsule_moves_like_its_finer_reference_and_floppy_is_faster():
 
 
 def test_resume_equals_uninterrupted_run(tmp_path):
-    """A run continued from its checkpoint ends where the uninterrupted one does.
+    """A run killed after a checkpoint and resumed ends where the uninterrupted one does.
 
-    The direct (PARDISO/SuperLU) solve has no warm start, so the continued run
-    repeats the same arithmetic: agreement to round-off (1e-10 a) is required.
+    The run is started as a subprocess and SIGKILLed as soon as its first
+    checkpoint exists.  The direct (PARDISO/SuperLU) solve has no warm start and
+    the checkpoint holds the state, the controller's next step and the sampling
+    times, so the continued run repeats the same arithmetic: agreement to
+    round-off (1e-10 a) is required.
     """
-    full_dir, part_dir = tmp_path / "full", tmp_path / "part"
-    full = capsort.run(case_with(numerics__solver="direct"), out=full_dir)
-    # The same run killed after its first checkpoint: end it at t = 0.3 instead
-    # of 0.6, then tell its case file the original t_end and resume.
-    capsort.run(case_with(numerics__solver="direct", numerics__t_end=0.3), out=part_dir)
-    ck = read_checkpoint(part_dir)
-    assert 0.25 <= ck["t"] < 0.3
-    data = yaml.safe_load((part_dir / "case.yaml").read_text())
-    data["numerics"]["t_end"] = 0.6
-    (part_dir / "case.yaml").write_text(yaml.safe_dump(data))
-    assert main(["resume", str(part_dir)]) == 0
-    with h5py.File(part_dir / "result.h5") as f:
+    case = case_with(numerics__solver="direct", output={**COARSE["output"],
+                                                        "checkpoint_every": 0.1})
+    full = capsort.run(case)
+    case_file = tmp_path / "case.yaml"
+    case_file.write_text(yaml.safe_dump(case.model_dump(mode="json")))
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "capsort.cli", "run", str(case_file),
+                             "-o", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while not (out / "checkpoint.h5").exists() and proc.poll() is None:
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    if proc.returncode != -signal.SIGKILL:
+        pytest.skip("the run finished before it could be killed")
+    assert not (out / "summary.json").exists()
+    ck = read_checkpoint(out)
+    assert 0.1 <= ck["t"] < 0.6
+    assert main(["resume", str(out)]) == 0
+    with h5py.File(out / "result.h5") as f:
         c_resumed = f["series/centroid"][-1]
         t_resumed = f["series/t"][-1]
+        n_rows = len(f["series/t"])
     assert t_resumed == pytest.approx(full.series["t"][-1], abs=1e-12)
+    assert n_rows == len(full.series["t"])
     assert np.max(np.abs(c_resumed - full.series["centroid"][-1])) < 1e-10
 
 

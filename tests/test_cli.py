@@ -34,7 +34,12 @@ def test_yaml_reads_exponent_without_dot_as_float():
 
 
 def test_all_shipped_cases_validate():
+    from capsort.sweep import load_sweep
+
     for path in sorted((ROOT / "cases").rglob("*.yaml")):
+        if path.name.endswith(".sweep.yaml"):
+            load_sweep(path)
+            continue
         case = load_case(path)
         assert case.scene.kind in ("device", "duct", "shear", "mesh"), path
 

@@ -353,7 +353,8 @@ def test_no_slip_and_stresslet_decay(wall_box):
     4.5e-5 of the velocity 0.5 from the source.  A pair +F, −F at distance 0.4
     along F (stresslet, no net force or torque) parallel to the wall decays
     faster than a single force: at 0.8–1.8 from the sources (height 1.5, not yet
-    the far field) the log-log slopes are −1.63 and −1.98, as Blake's.
+    the far field) Blake's log-log slopes are −1.25 and −2.18; the FE-GGEM ones
+    agree to 0.05 and the magnitudes to 3 %.
     """
     op, h = wall_box
     solver = GGEMSolver(op, ggem.default_alpha(h))
@@ -364,22 +365,149 @@ def test_no_slip_and_stresslet_decay(wall_box):
     rng = np.random.default_rng(5)
     wall = np.column_stack([rng.uniform(-1.5, 1.5, 100), rng.uniform(-1.5, 1.5, 100),
                             np.full(100, 1e-12)])
-    u_near = np.linalg.norm(solver.velocity(y1, F1, y1 + [[0.0, 0.5, 0.0]]))
-    u_wall = solver.velocity(y1, F1, wall)
+    # Blake's data on the far faces: the finite box would otherwise add its own
+    # recirculation (slope −1.63 instead of −1.91 for the single force).
+    def far1(x):
+        return blake_velocity(y1, F1, x)
+
+    def farp(x):
+        return blake_velocity(yp, Fp, x)
+
+    u_near = np.linalg.norm(solver.velocity(y1, F1, y1 + [[0.0, 0.5, 0.0]], boundary_velocity=far1))
+    u_wall = solver.velocity(y1, F1, wall, boundary_velocity=far1)
     assert np.nanmax(np.abs(u_wall)) < 5e-4 * u_near
-    # decay along y (perpendicular to F), in the plane of the sources
+    # decay along F, in the plane of the sources (across F the single force's wall
+    # field has a near-cancellation that makes slopes meaningless)
     dist = np.array([0.8, 1.2, 1.8])
-    line = np.column_stack([np.zeros(3), dist, np.full(3, 1.5)])
-    single = np.linalg.norm(solver.velocity(y1, F1, line), axis=1)
-    pair = np.linalg.norm(solver.velocity(yp, Fp, line), axis=1)
+    line = np.column_stack([dist, np.zeros(3), np.full(3, 1.5)])
+    single = np.linalg.norm(solver.velocity(y1, F1, line, boundary_velocity=far1), axis=1)
+    pair = np.linalg.norm(solver.velocity(yp, Fp, line, boundary_velocity=farp), axis=1)
     slope_single = np.polyfit(np.log(dist), np.log(single), 1)[0]
     slope_pair = np.polyfit(np.log(dist), np.log(pair), 1)[0]
     print("wall", np.nanmax(np.abs(u_wall)) / u_near, "slopes", slope_single, slope_pair)
-    assert slope_pair < slope_single - 0.25, (slope_single, slope_pair)
+    assert slope_pair < slope_single - 0.6, (slope_single, slope_pair)
     for ys, Fs, slope in ((y1, F1, slope_single), (yp, Fp, slope_pair)):
         ref = np.linalg.norm(blake_velocity(ys, Fs, line), axis=1)
-        assert abs(np.polyfit(np.log(dist), np.log(ref), 1)[0] - slope) < 0.08
-    # and both agree with Blake (no-slip far faces, 3.5 away: a few % there)
+        assert abs(np.polyfit(np.log(dist), np.log(ref), 1)[0] - slope) < 0.05
     for ys, Fs, u in ((y1, F1, single), (yp, Fp, pair)):
         ref = np.linalg.norm(blake_velocity(ys, Fs, line), axis=1)
-        assert np.max(np.abs(u / ref - 1)) < 0.15, (u, ref)
+        assert np.max(np.abs(u / ref - 1)) < 0.03, (u, ref)
+
+
+# ------------------------------------------------------- slow validation
+@pytest.mark.slow
+def test_blake_error_decreases_under_refinement():
+    """Blake error at fixed α on three meshes (nominal 0.5, 0.35, 0.25).
+
+    α is the default of the coarsest mesh (α h = 1/√2 there), so refining lowers
+    α h.  (At *fixed α h* the error is roughly scale invariant — the benchmark
+    table shows both.)  Asserted: the error falls monotonically and by at least
+    a factor 2 from the coarsest to the finest mesh.
+    """
+    from capsort.geometry.box import build_box
+    from capsort.solvers.hybrid import median_edge_length
+    from capsort.solvers.stokes import StokesOperator
+
+    y = np.array([[0.0, 0.0, 1.5]])
+    F = np.array([[1.0, 0.0, 0.0]])
+    pts = _ball_points(y[0], 0.3, 1.4)
+    errs = []
+    alpha = None
+    for h_nom in (0.5, 0.35, 0.25):
+        mesh = build_box(BOX_LOWER, BOX_UPPER, h=1.0, refine_ball=(BALL[0], BALL[1], h_nom))
+        op = StokesOperator(mesh, method="minres", rtol=1e-7)
+        h = median_edge_length(mesh.points, mesh.tets, BALL[0], 2.0)
+        alpha = ggem.default_alpha(h) if alpha is None else alpha
+        u = GGEMSolver(op, alpha).velocity(
+            y, F, pts, boundary_velocity=lambda x: blake_velocity(y, F, x))
+        errs.append(_rel_errors(u, blake_velocity(y, F, pts))[0])
+        print(f"refinement h_nom={h_nom} h={h:.3f} n_u={op.n_u} rms {errs[-1]:.2e}")
+    assert errs[0] > errs[1] > errs[2] and errs[2] < 0.5 * errs[0], errs
+
+
+def liron_mochon_far_field(F, height, gap, points, mu=1.0):
+    """Far field of a force parallel to two plates ``z = 0, gap`` (Liron & Mochon 1976).
+
+    ``u = 3 h (H − h) z (H − z) / (π μ H³) · (2 ρ̂ρ̂ − I)·F / ρ²`` — a Hele-Shaw
+    source dipole with the Poiseuille profile across the gap (the depth-averaged
+    pressure ``p = 6 h (H − h) (F·ρ) / (π H³ ρ²)``; lubrication ``u = −z(H−z)∇p/2μ``).
+    """
+    rho = points[:, :2]
+    r = np.linalg.norm(rho, axis=1)
+    rhat = rho / r[:, None]
+    f = np.asarray(F, dtype=float)[:2]
+    z = points[:, 2]
+    amp = 3 * height * (gap - height) * z * (gap - z) / (np.pi * mu * gap**3)
+    u2 = (2 * rhat * (rhat @ f)[:, None] - f) / r[:, None] ** 2
+    return np.column_stack([amp[:, None] * u2, np.zeros(len(points))])
+
+
+@pytest.mark.slow
+def test_two_plates_far_field():
+    """Force parallel to two plates (gap 1) at heights 0.5 and 0.25.
+
+    The closed box (side walls at ±10) adds to the dipole field a nearly uniform
+    image flow along F; the difference ``u_x(ρ, 0) − u_x(0, ρ)`` (along F minus
+    across it, mid-gap) cancels that uniform part and equals ``2A/ρ²``.  Asserted:
+    log-log slope −2 ± 0.25 over ρ = 2–4, amplitude within 15 % of Liron & Mochon,
+    and the ratio of the amplitudes at the two heights equal to
+    ``h(H−h)`` ratio 0.75 within 5 %.
+    """
+    from capsort.geometry.box import build_box
+    from capsort.solvers.hybrid import median_edge_length
+    from capsort.solvers.stokes import StokesOperator
+
+    gap = 1.0
+    mesh = build_box((-10.0, -10.0, 0.0), (10.0, 10.0, gap), h=0.6,
+                     refine_ball=((0.0, 0.0, 0.5), 4.5, 0.25))
+    op = StokesOperator(mesh, method="minres", rtol=1e-7)
+    h = median_edge_length(mesh.points, mesh.tets, (0.0, 0.0, 0.5), 2.0)
+    solver = GGEMSolver(op, ggem.default_alpha(h))
+    rho = np.array([2.0, 2.5, 3.0, 3.5, 4.0])
+    along = np.column_stack([rho, np.zeros(5), np.full(5, gap / 2)])
+    across = np.column_stack([np.zeros(5), rho, np.full(5, gap / 2)])
+    F = np.array([[1.0, 0.0, 0.0]])
+    amps = []
+    for height in (0.5, 0.25):
+        y = np.array([[0.0, 0.0, height]])
+        u = solver.velocity(y, F, np.vstack([along, across]))
+        diff = u[:5, 0] - u[5:, 0]
+        ref = liron_mochon_far_field(F[0], height, gap, along)[:, 0] - \
+            liron_mochon_far_field(F[0], height, gap, across)[:, 0]
+        slope = np.polyfit(np.log(rho), np.log(diff), 1)[0]
+        amp = np.mean(diff * rho**2) / 2
+        amps.append(amp)
+        print(f"two plates h={height}: slope {slope:.3f}, amplitude {amp:.4e} vs "
+              f"{np.mean(ref * rho**2) / 2:.4e}")
+        assert abs(slope + 2) < 0.25
+        assert abs(np.mean(diff * rho**2) / np.mean(ref * rho**2) - 1) < 0.15
+    assert abs(amps[1] / amps[0] / 0.75 - 1) < 0.05, amps
+
+
+def test_z_periodic_images_make_the_field_translation_invariant():
+    """In a z-periodic channel a force near the seam acts across it.
+
+    The same force at z = 2.75 and at z = 1.25 (period 3) must give the same field
+    up to the shift (mesh not translation invariant: the difference is the
+    discretisation error, measured 5.9e-3 rms relative, 7.2e-3 max); with the
+    ±period images of the local sum and of the smoothed force switched off the
+    same comparison gives 0.185 rms (checked by hand).
+    """
+    from capsort.geometry.box import mesh_box_model
+    from capsort.solvers.hybrid import median_edge_length
+    from capsort.solvers.stokes import StokesOperator
+
+    groups = {"x-": "wall", "x+": "wall", "y-": "wall", "y+": "wall", "z-": None, "z+": None}
+    mesh = mesh_box_model((-2.0, -2.0, 0.0), (2.0, 2.0, 3.0), h=0.4, face_groups=groups,
+                          params={"builder": "test-periodic"}, z_periodic=True)
+    op = StokesOperator(mesh, method="minres", rtol=1e-7)
+    solver = GGEMSolver(op, ggem.default_alpha(median_edge_length(mesh.points, mesh.tets)))
+    F = np.array([[0.3, 0.5, 1.0]])
+    pts = _ball_points((0.0, 0.0, 0.0), 0.3, 1.2, n=100)  # straddles the seam z = 0 = 3
+    pts[:, 2] = np.mod(pts[:, 2], 3.0)
+    y_seam = np.array([[0.1, 0.0, 2.75]])
+    u_seam = solver.velocity(y_seam, F, pts)
+    u_mid = solver.velocity(y_seam - [0.0, 0.0, 1.5], F, pts - [0.0, 0.0, 1.5])
+    rms, mx = _rel_errors(u_seam, u_mid)
+    print(f"periodic shift: rms {rms:.2e} max {mx:.2e}")
+    assert rms < 2e-2 and mx < 3e-2, (rms, mx)

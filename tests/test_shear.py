@@ -7,7 +7,16 @@ neo-Hookean capsule (equal viscosities), converted to our ``Ca = mu gamma a/Gs``
 ``D = (25/12) Ca`` (Barthès-Biesel 1980, with ``Es = 3 Gs``).
 
 Measured convergence (see benchmarks/README.md for the full table):
-steady D at Ca = 0.075: p = 8: 0.1545, p = 12: 0.1547, p = 16: 0.1547.
+steady D at Ca = 0.075: p = 8: 0.15483, p = 12: 0.15483, p = 16: 0.15482;
+Ca = 0.15: p = 12: 0.27184, p = 16: 0.27183, p = 24: 0.27182; Ca = 0.01 (p = 8
+and 12): 0.02084 vs 25/12 Ca = 0.020833.  So the 3 % tolerances below are set
+by the literature values, not by our discretisation error (< 1e-4 relative).
+
+Stability of the explicit schemes (what keeps the stiff and soft runs stable):
+the BS23 error controller settles at the explicit limit dt ~ 2.6 Ca/p (capped
+at dt_max = 0.05); the state is the degree-p coefficient set, so the velocity is
+projected on degree p at every stage; the membrane load is formed on the 2p
+grid (de-aliasing, capsort.membrane).  No extra filtering is applied.
 """
 
 import numpy as np
@@ -104,6 +113,7 @@ def test_taylor_deformation_of_tilted_ellipsoid():
     D, inc = taylor_deformation(e)
     assert abs(D - 0.6 / 2.2) < 1e-12
     assert abs(inc - 30.0) < 1e-9
+    assert abs(D - e.taylor_deformation(plane_normal=(0, 0, 1))) < 1e-12  # surface.py agrees
 
 
 def test_stretched_capsule_relaxes():
@@ -219,3 +229,19 @@ def test_shear_stable_ten_shear_times(Ca):
     r = run_shear(Ca, p=12, t_end=10.0, sample_dt=0.2)
     assert r.status == "done"
     assert r.volume_drift < 1e-4, r.volume_drift
+
+
+def test_run_shear_hooks():
+    """Output hooks used by the runner: samples, snapshots (t = 0 and the end included),
+    progress after every step, custom de-aliasing degree."""
+    snaps, samples, prog = [], [], []
+    r = run_shear(0.15, p=8, t_end=1.0, upsample=24, sample_dt=0.25, snapshot_dt=0.5,
+                  on_snapshot=lambda t, s, m: snaps.append((t, m.q)),
+                  on_sample=lambda t, s: samples.append(t),
+                  progress=lambda t, t_end, info: prog.append(info.step))
+    assert [q for _, q in snaps] == [24] * len(snaps)
+    assert snaps[0][0] == 0.0 and snaps[-1][0] == 1.0 and len(snaps) == 3
+    assert samples == list(r.t) and len(samples) == 5
+    assert prog == list(range(1, r.steps + 1))
+    s = r.summary()
+    assert s["status"] == "done" and s["steps"] == r.steps and abs(s["t_end"] - 1.0) < 1e-12
