@@ -100,8 +100,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one mesh, two α h")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results"))
+    ap.add_argument("--cost-only", action="store_true",
+                    help="redo only the cost split, keep the Blake rows of results/ggem.json")
     args = ap.parse_args(argv)
     meshes = [0.35] if args.quick else [0.5, 0.35, 0.25]
+    if args.cost_only:
+        meshes = [0.35]
     factors = [0.5, 0.71] if args.quick else [0.35, 0.5, 0.71, 1.0]
     sizes = [500, 2000] if args.quick else [500, 2000, 8000]
     rows, costs = [], []
@@ -109,7 +113,7 @@ def main(argv=None):
     for h_nom in meshes:
         op, h, setup, mesh = build(h_nom)
         print(f"h_nom={h_nom} h={h:.3f} n_u={op.n_u} setup {setup:.1f}s", flush=True)
-        for f in factors:
+        for f in [] if args.cost_only else factors:
             alpha = f / h
             r = blake_errors(op, alpha)
             row = {"h_nom": h_nom, "h": h, "alpha": alpha, "alpha_h": f, "n_u": op.n_u,
@@ -118,6 +122,8 @@ def main(argv=None):
             print(json.dumps(row), flush=True)
         if h_nom == 0.35:
             cost_op = (op, h)
+    if args.cost_only:
+        rows = json.loads((Path(args.out) / "ggem.json").read_text())["blake"]
     op, h = cost_op
     for n in sizes:
         c = {"n": n, "alpha": 0.71 / h} | cost_split(op, 0.71 / h, n)

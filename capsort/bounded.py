@@ -88,7 +88,7 @@ class BoundedVelocity:
         shape = surf.grid.shape
         X = surf.points()
         if self.repulsion is not None:
-            traction = traction + self.repulsion(X).T.reshape(shape)
+            traction = traction + self.repulsion.traction(X).T.reshape(shape)
         t0 = time.perf_counter()
         u_sl = self.sl.on_surface(surf, traction).reshape(3, -1).T
         t1 = time.perf_counter()
@@ -108,6 +108,8 @@ class BoundedVelocity:
         self.last_parts = parts
         out = ~(inside & parts.inside)
         u = u_inf + (u_sl - u_gf + parts.global_) / self.Ca
+        if self.repulsion is not None:
+            u = self.repulsion.limit_approach(X, u)
         if np.any(out):
             # A trial Runge–Kutta stage may overshoot a wall: NaN makes the integrator
             # reject the step and retry smaller; an accepted state is checked by
@@ -125,7 +127,7 @@ class BoundedVelocity:
 
 
 class WallRepulsion:
-    """Short-range wall repulsion: a numerical stand-in for unresolved lubrication.
+    """Short-range wall repulsion and contact limiter: a stand-in for unresolved lubrication.
 
     Traction on the fluid at a membrane node a distance ``d < d0`` from a wall::
 
@@ -154,12 +156,33 @@ class WallRepulsion:
         self.walls = walls
         self.amplitude = float(Ca) * float(strength)
         self.d0 = float(range_)
+        self._last = (None, None, None)
 
-    def __call__(self, points: np.ndarray) -> np.ndarray:
+    def _query(self, points):
+        if self._last[0] is not points:
+            self._last = (points, *self.walls.query(points))
+        return self._last[1], self._last[2]
+
+    def traction(self, points: np.ndarray) -> np.ndarray:
         """Traction ``(n, 3)`` at the nodes ``points (n, 3)``."""
-        d, n = self.walls.query(points)
+        d, n = self._query(points)
         s = np.clip(1.0 - d / self.d0, 0.0, None)
         return (self.amplitude * s * s)[:, None] * n
+
+    def limit_approach(self, points: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Remove the wall-ward normal velocity of nodes closer than ``d0/2``.
+
+        A contact constraint that ramps in linearly between ``d0`` and ``d0/2``:
+        the film between membrane and wall can thin but never close, which is
+        what the unresolved lubrication pressure does.  Tangential motion
+        (sliding along the obstacle) is untouched.
+        """
+        d, n = self._query(points)
+        w = np.clip((self.d0 - d) / (0.5 * self.d0), 0.0, 1.0)
+        if not np.any(w):
+            return u
+        un = np.einsum("ij,ij->i", u, n)
+        return u - (w * np.minimum(un, 0.0))[:, None] * n
 
 
 def ggem_parameters(mesh_params: dict, alpha: float | None, cutoff: float | None):

@@ -49,31 +49,54 @@ class BoundaryDistance:
     group : str
         Boundary group (default ``wall``).
     k : int
-        Candidate triangles per point (nearest centroids); exact whenever the
-        closest triangle is among them, which holds for points closer to the
-        wall than the wall element size (where the distance matters).
+        Candidate triangles per point for the first estimate (nearest centroids).
+    exact_within : float
+        Points whose estimate is below this (units ``a``) get the exact distance:
+        every triangle with its centroid within ``estimate + R`` (``R`` the largest
+        centroid-to-vertex distance) is checked, which must contain the closest
+        one.  Farther points keep the estimate, an upper bound.
     """
 
-    def __init__(self, mesh, group: str = "wall", k: int = 12):
+    def __init__(self, mesh, group: str = "wall", k: int = 8, exact_within: float = 0.5):
         tri = mesh.boundaries[group]
         self.A, self.B, self.C = (mesh.points[tri[:, i]] for i in range(3))
-        self.tree = cKDTree((self.A + self.B + self.C) / 3)
+        centroids = (self.A + self.B + self.C) / 3
+        self.R = float(max(np.linalg.norm(V - centroids, axis=1).max()
+                           for V in (self.A, self.B, self.C)))
+        self.tree = cKDTree(centroids)
         self.k = min(int(k), len(tri))
+        self.exact_within = float(exact_within)
+
+    def _closest(self, P, idx):
+        Q = closest_point_on_triangles(P[:, None, :], self.A[idx], self.B[idx], self.C[idx])
+        dist = np.linalg.norm(Q - P[:, None, :], axis=-1)
+        j = np.argmin(dist, axis=1)
+        rows = np.arange(len(P))
+        return dist[rows, j], Q[rows, j]
 
     def query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances ``(n,)`` and unit vectors ``(n, 3)`` from the closest wall point.
 
         Units of the mesh (``a``).
         """
-        P = np.atleast_2d(points)
+        P = np.atleast_2d(np.asarray(points, dtype=float))
         _, idx = self.tree.query(P, k=self.k)
-        idx = idx.reshape(len(P), -1)
-        Q = closest_point_on_triangles(P[:, None, :], self.A[idx], self.B[idx], self.C[idx])
-        dist = np.linalg.norm(Q - P[:, None, :], axis=-1)
-        j = np.argmin(dist, axis=1)
-        rows = np.arange(len(P))
-        d = dist[rows, j]
-        v = P - Q[rows, j]
+        d, Q = self._closest(P, idx.reshape(len(P), -1))
+        near = np.flatnonzero(d < self.exact_within)
+        if near.size:
+            lists = self.tree.query_ball_point(P[near], r=d[near] + self.R)
+            counts = np.fromiter((len(c) for c in lists), dtype=np.int64, count=near.size)
+            flat = np.fromiter((i for c in lists for i in c), dtype=np.int64,
+                               count=int(counts.sum()))
+            owner = np.repeat(np.arange(near.size), counts)
+            Pq = P[near][owner]
+            Qc = closest_point_on_triangles(Pq, self.A[flat], self.B[flat], self.C[flat])
+            dc = np.linalg.norm(Qc - Pq, axis=1)
+            order = np.lexsort((dc, owner))  # by owner, then distance
+            first = order[np.r_[0, np.flatnonzero(np.diff(owner[order])) + 1]]
+            d[near] = dc[first]
+            Q[near] = Qc[first]
+        v = P - Q
         return d, v / np.maximum(d, 1e-300)[:, None]
 
     def __call__(self, points: np.ndarray) -> float:

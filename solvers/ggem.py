@@ -275,19 +275,30 @@ def _extent_volume(x: np.ndarray) -> float:
 
 
 def _local_block(sources, forces, points, alpha, cutoff, mu, include_self, tree, self_tol):
-    i, j = neighbour_pairs(points, sources, cutoff, tree)
-    r = points[i] - sources[j]
-    d = np.sqrt(np.einsum("ij,ij->i", r, r))
+    """``u_l`` at one block of targets; lean on purpose (this is the hot loop)."""
+    out = np.zeros((len(points), 3))
+    if len(points) == 0 or len(sources) == 0:
+        return out
+    pairs = cKDTree(points).sparse_distance_matrix(tree, cutoff, output_type="ndarray")
+    i, j, d = pairs["i"], pairs["j"], pairs["v"]
     close = d <= self_tol
     if np.any(close):
         if include_self:
             raise ValueError("a target coincides with a source: G_l is singular there")
         keep = ~close
-        i, j, r = i[keep], j[keep], r[keep]
-    contrib = apply_local(r, forces[j], alpha, mu)
-    out = np.zeros((len(points), 3))
+        i, j, d = i[keep], j[keep], d[keep]
+    r = points[i] - sources[j]
+    f = forces[j]
+    s = alpha * d
+    inv = 1.0 / d
+    e = erfc(s) * inv
+    gs = (2.0 * alpha / SQRT_PI) * np.exp(-s * s)
+    a = (e - gs) / (8.0 * np.pi * mu)
+    # b r̂r̂·F written with the unnormalised r: b/d² (r·F) r
+    b = (e + gs) * inv * inv / (8.0 * np.pi * mu)
+    rf = b * np.einsum("ij,ij->i", r, f)
     for c in range(3):
-        out[:, c] = np.bincount(i, weights=contrib[:, c], minlength=len(points))
+        out[:, c] = np.bincount(i, weights=a * f[:, c] + rf * r[:, c], minlength=len(points))
     return out
 
 

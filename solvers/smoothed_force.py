@@ -97,18 +97,22 @@ class SmoothedForceAssembler:
     cutoff : float, optional
         Radius around each source beyond which ``g`` is dropped; default ``4/α``.
     n_quad : int
-        Points per direction of :func:`tet_quadrature` (``n_quad³`` per element).
-        The default 3 (27 points, degree 5) resolves ``g`` with ``∫ g`` exact to
-        about 1e-4 at ``α h = 1/√2`` (see the tests); raise it for coarser meshes.
+        Points per direction of :func:`tet_quadrature` (``n_quad³`` per element),
+        for ``method="quadrature"``.  Measured on a tensor mesh at ``α h = 1/√2``
+        against scikit-fem's degree-8 rule: largest DOF error 3 % (n = 2),
+        1.3e-3 (n = 3), 1.5e-5 (n = 4).  The total force is exact to the
+        truncation (7.6e-6) for every n (partition of unity).
     method : {"nodal", "quadrature"}
         ``"quadrature"``: ``g`` evaluated at the ``n_quad³`` quadrature points of
         every element in each source's ball (the reference, accurate to the
         quadrature error, but ``~2·10⁵`` Gaussian evaluations per source at
-        ``α h = 1/√2``).  ``"nodal"`` (default): ``f`` is replaced by its P2
-        interpolant, ``b = M f(x_k)`` with the exact P2 mass matrix ``M`` — about
-        20 times fewer evaluations; the consistency error is of the order of the P2
-        discretisation error itself (``‖f − I_h f‖`` is ``O((α h)³)``), measured in
-        the tests and the benchmark.
+        ``α h = 1/√2``; 30 s for 2000 sources).  ``"nodal"`` (default): ``f`` is
+        replaced by its P2 interpolant, ``b = M f(x_k)`` with the exact P2 mass
+        matrix ``M`` — about 20 times fewer evaluations (1 s for 2000 sources);
+        the largest DOF error is 2 % at ``α h = 1/√2``, of the order of the P2
+        discretisation error itself (``f − I_h f = O((α h)³)``), and the total
+        force stays exact to the truncation.  The Blake errors of
+        benchmarks/README.md use it.
     chunk : int
         Maximum number of (source, element, quadrature point) triples held in
         memory at once.

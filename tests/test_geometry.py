@@ -478,3 +478,22 @@ def test_load_mesh_file_errors(tmp_path):
     garbage.write_text("this is not a mesh\n")
     with pytest.raises(ValueError, match="garbage.msh"):
         load_mesh_file(garbage)
+
+
+def test_boundary_distance_is_exact_near_walls():
+    """Distance to the walls of a box vs the analytic distance (any point within 0.5)."""
+    from capsort.geometry.distance import BoundaryDistance
+
+    mesh = build_box((0, 0, 0), (2, 3, 4), h=0.7)
+    rng = np.random.default_rng(1)
+    P = rng.uniform([0, 0, 0], [2, 3, 4], size=(3000, 3))
+    faces = np.stack([P[:, 0], 2 - P[:, 0], P[:, 1], 3 - P[:, 1], P[:, 2], 4 - P[:, 2]])
+    exact = faces.min(axis=0)
+    d, n = BoundaryDistance(mesh).query(P)
+    near = exact < 0.5
+    assert np.max(np.abs(d[near] - exact[near])) < 1e-12
+    assert np.all(d >= exact - 1e-12)  # farther points: an upper bound
+    # the unit vector points from the wall into the domain
+    k = np.argmin(faces, axis=0)
+    inward = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])[k]
+    assert np.all(np.einsum("ij,ij->i", n[near], inward[near]) > 1 - 1e-9)

@@ -428,16 +428,19 @@ def test_blake_error_decreases_under_refinement():
 def liron_mochon_far_field(F, height, gap, points, mu=1.0):
     """Far field of a force parallel to two plates ``z = 0, gap`` (Liron & Mochon 1976).
 
-    ``u = 3 h (H − h) z (H − z) / (π μ H³) · (2 ρ̂ρ̂ − I)·F / ρ²`` — a Hele-Shaw
-    source dipole with the Poiseuille profile across the gap (the depth-averaged
-    pressure ``p = 6 h (H − h) (F·ρ) / (π H³ ρ²)``; lubrication ``u = −z(H−z)∇p/2μ``).
+    ``u = 3 h (H − h) z (H − z) / (2π μ H³) · (2 ρ̂ρ̂ − I)·F / ρ²`` — a Hele-Shaw
+    source dipole with the Poiseuille profile across the gap.  Derivation: the
+    reciprocal theorem with a Hele-Shaw point source of flux ``Q`` at ``X``
+    (velocity ``Q/(2πR) · 6 z(H−z)/H³`` radially) gives the far pressure
+    ``p = 3 h (H − h) (F·ρ) / (π H³ ρ²)``; lubrication then gives
+    ``u = −z(H−z)∇p/(2μ)``.
     """
     rho = points[:, :2]
     r = np.linalg.norm(rho, axis=1)
     rhat = rho / r[:, None]
     f = np.asarray(F, dtype=float)[:2]
     z = points[:, 2]
-    amp = 3 * height * (gap - height) * z * (gap - z) / (np.pi * mu * gap**3)
+    amp = 3 * height * (gap - height) * z * (gap - z) / (2 * np.pi * mu * gap**3)
     u2 = (2 * rhat * (rhat @ f)[:, None] - f) / r[:, None] ** 2
     return np.column_stack([amp[:, None] * u2, np.zeros(len(points))])
 
@@ -449,9 +452,10 @@ def test_two_plates_far_field():
     The closed box (side walls at ±10) adds to the dipole field a nearly uniform
     image flow along F; the difference ``u_x(ρ, 0) − u_x(0, ρ)`` (along F minus
     across it, mid-gap) cancels that uniform part and equals ``2A/ρ²``.  Asserted:
-    log-log slope −2 ± 0.25 over ρ = 2–4, amplitude within 15 % of Liron & Mochon,
-    and the ratio of the amplitudes at the two heights equal to
-    ``h(H−h)`` ratio 0.75 within 5 %.
+    log-log slope −2 ± 0.15 over ρ = 2–4, amplitude within 5 % of Liron & Mochon,
+    and the ratio of the amplitudes at the two heights equal to the ``h(H−h)``
+    ratio 0.75 within 2 %.  Measured: slopes −1.953 / −1.954, amplitudes 0.994 /
+    0.996 × the formula, ratio 0.7518.
     """
     from capsort.geometry.box import build_box
     from capsort.solvers.hybrid import median_edge_length
@@ -479,9 +483,9 @@ def test_two_plates_far_field():
         amps.append(amp)
         print(f"two plates h={height}: slope {slope:.3f}, amplitude {amp:.4e} vs "
               f"{np.mean(ref * rho**2) / 2:.4e}")
-        assert abs(slope + 2) < 0.25
-        assert abs(np.mean(diff * rho**2) / np.mean(ref * rho**2) - 1) < 0.15
-    assert abs(amps[1] / amps[0] / 0.75 - 1) < 0.05, amps
+        assert abs(slope + 2) < 0.15
+        assert abs(np.mean(diff * rho**2) / np.mean(ref * rho**2) - 1) < 0.05
+    assert abs(amps[1] / amps[0] / 0.75 - 1) < 0.02, amps
 
 
 def test_z_periodic_images_make_the_field_translation_invariant():
