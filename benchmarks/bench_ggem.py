@@ -123,7 +123,9 @@ def main(argv=None):
         if h_nom == 0.35:
             cost_op = (op, h)
     if args.cost_only:
-        rows = json.loads((Path(args.out) / "ggem.json").read_text())["blake"]
+        old = json.loads((Path(args.out) / "ggem.json").read_text())
+        rows = old["blake"]
+        print(f"Blake rows kept from: {old['meta']['command']} ({old['meta']['date_utc']})")
     op, h = cost_op
     for n in sizes:
         c = {"n": n, "alpha": 0.71 / h} | cost_split(op, 0.71 / h, n)
@@ -139,7 +141,10 @@ def write(out, rows, costs, command):
             "machine": machine(), "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     best = min(rows, key=lambda r: max(r["parallel"], r["normal"]) * (r["time_parallel"]
                                                                        + r["time_normal"]))
+    if "--cost-only" in command:
+        meta["note"] = "Blake table from the previous full run (same machine); cost split redone"
     lines = ["# GGEM benchmark", "", f"Command: `{meta['command']}`  ",
+             *([f"Note: {meta['note']}  "] if "note" in meta else []),
              f"Machine: {meta['machine']}  ", f"Date: {meta['date_utc']} UTC", "",
              "## Blake error vs wall time (force at height 1.5, Blake data on far faces)", "",
              "| h_nom | h (median edge) | n_u | α | α h | rms err parallel | rms err normal "

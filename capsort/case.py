@@ -80,6 +80,7 @@ class MeshSize(_Section):
     h_max: Positive = 0.8
     h_min: Positive = 0.25
     refine_halfwidth: Positive = 2.5  # half-width of the refined corridor around y = 0
+    mirror_symmetric: bool = False  # duct only: mesh exactly symmetric about y = 0
 
 
 class Scene(_Section):
@@ -111,6 +112,8 @@ class Scene(_Section):
                 )
             if self.obstacle.radius * self.obstacle.stretch >= self.inlet_length:
                 raise ValueError("scene.obstacle.stretch: obstacle longer than the inlet duct")
+        if self.mesh.mirror_symmetric and self.kind != "duct":
+            raise ValueError("scene.mesh.mirror_symmetric: only available for scene.kind duct")
         if self.mesh.h_min > self.mesh.h_max:
             raise ValueError("scene.mesh.h_min: must not exceed scene.mesh.h_max")
         return self
@@ -193,13 +196,20 @@ class Case(_Section):
 
 
 # ------------------------------------------------------------------------ loading
-def _format_error(err: ValidationError, source: str) -> str:
+def format_validation_error(err: ValidationError, source: str, known: str = "") -> str:
+    """One line naming the file and the key of a pydantic error.
+
+    ``known`` (e.g. ``"base, set, vary"``) is listed after an unknown key.
+    """
     first = err.errors()[0]
     loc = ".".join(str(p) for p in first["loc"])
     msg = first["msg"].removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":
-        return f"{source}: {loc}: unknown key"
-    if first["type"].startswith("value_error") and msg.split(":")[0].count(".") >= 1:
+        return f"{source}: {loc}: unknown key" + (f" ({known})" if known else "")
+    if first["type"] == "missing":
+        return f"{source}: {loc}: required"
+    head = msg.split(":")[0]
+    if first["type"].startswith("value_error") and ":" in msg and " " not in head:
         return f"{source}: {msg}"  # our own validators already name the key
     got = first.get("input")
     got_txt = "" if isinstance(got, dict | list) or got is None else f" (got {got!r})"
@@ -282,7 +292,7 @@ def load_case(source: str | Path | dict | Case, overrides=()) -> Case:
     try:
         return Case.model_validate(data)
     except ValidationError as err:
-        raise CaseError(_format_error(err, name)) from None
+        raise CaseError(format_validation_error(err, name)) from None
 
 
 def default_outlet_station(scene: Scene) -> float:

@@ -37,6 +37,7 @@ def mesh_request(scene: Scene) -> tuple[str, dict]:
             h=m.h_max,
             h_min=m.h_min,
             z_periodic=scene.z_periodic,
+            mirror_symmetric=m.mirror_symmetric,
         )
     raise CaseError(f"scene.kind: {scene.kind!r} has no built mesh")
 

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from capsort.geometry.surface import CapsuleSurface, SphericalGrid, oblate, sphere
-from capsort.membrane import Membrane
+from capsort.capsule_problem import CapsuleProblem, reference_shape
+from capsort.geometry.surface import CapsuleSurface
 from capsort.solvers.single_layer import SingleLayer
 from capsort.stepping import NumericalTrouble, StepInfo, integrate
 
@@ -124,8 +124,8 @@ class ShearResult:
                     max_area_change=self.area_change, volume_drift=self.volume_drift)
 
 
-class ShearProblem:
-    """Right-hand side and diagnostics of one capsule in simple shear.
+class ShearProblem(CapsuleProblem):
+    """One capsule in simple shear: :class:`CapsuleProblem` with ``u = u_inf + SL[f]/Ca``.
 
     Parameters
     ----------
@@ -142,47 +142,16 @@ class ShearProblem:
 
     def __init__(self, reference: CapsuleSurface, Ca: float, membrane_kw: dict | None = None,
                  nthreads: int = 1, rot_theta: int | None = None, rot_phi: int | None = None):
-        self.p = reference.p
         self.Ca = float(Ca)
-        self.nthreads = nthreads
-        self.grid = SphericalGrid(self.p)
-        self.membrane = Membrane(reference, nthreads=nthreads, **(membrane_kw or {}))
-        self.sl = SingleLayer(self.p, nthreads=nthreads, rot_theta=rot_theta, rot_phi=rot_phi)
+        self.sl = SingleLayer(reference.p, nthreads=nthreads, rot_theta=rot_theta,
+                              rot_phi=rot_phi)
+        super().__init__(reference, self.shear_velocity, membrane_kw, nthreads)
 
-    def surface(self, coeffs: np.ndarray) -> CapsuleSurface:
-        return CapsuleSurface(coeffs, self.p, self.nthreads)
-
-    def velocity(self, surf: CapsuleSurface) -> np.ndarray:
+    def shear_velocity(self, surf: CapsuleSurface, traction: np.ndarray) -> np.ndarray:
         """Node velocity ``u_inf + SL[f]/Ca``, shape (3, ntheta, nphi)."""
-        f = self.membrane.load(surf)
-        u = self.sl.on_surface(surf, f) / self.Ca
+        u = self.sl.on_surface(surf, traction) / self.Ca
         u[0] += surf.grid[1]  # u_inf = (y, 0, 0)
         return u
-
-    def rhs(self, t: float, coeffs: np.ndarray) -> np.ndarray:
-        """Time derivative of the position coefficients (projection of the velocity)."""
-        return self.grid.analysis(self.velocity(self.surface(coeffs)), self.nthreads)
-
-    def correct_volume(self, coeffs: np.ndarray, V0: float) -> tuple[np.ndarray, float]:
-        """Uniform normal displacement ``delta = (V0 - V)/A`` restoring the volume V0.
-
-        First-order exact (``dV = A delta``); returns the new coefficients and ``delta``.
-        """
-        s = self.surface(coeffs)
-        delta = (V0 - s.volume()) / s.area()
-        X = s.grid + delta * s.normal
-        return self.grid.analysis(X, self.nthreads), float(delta)
-
-
-def _reference_shape(shape: str | CapsuleSurface, p: int, aspect_ratio: float,
-                     axis) -> CapsuleSurface:
-    if isinstance(shape, CapsuleSurface):
-        return shape
-    if shape == "sphere":
-        return sphere(p)
-    if shape == "oblate":
-        return oblate(p, aspect_ratio=aspect_ratio, axis=axis)
-    raise ValueError(f"shape must be 'sphere', 'oblate' or a CapsuleSurface, got {shape!r}")
 
 
 def run_shear(
@@ -212,7 +181,7 @@ def run_shear(
     upsample: int | None = None,
     on_sample: Callable[[float, CapsuleSurface], None] | None = None,
     snapshot_dt: float | None = None,
-    on_snapshot: Callable[[float, CapsuleSurface, Membrane], None] | None = None,
+    on_snapshot: Callable[[float, CapsuleSurface, object], None] | None = None,
 ) -> ShearResult:
     """Run a capsule in simple shear ``u_inf = (y, 0, 0)`` and record its deformation.
 
@@ -283,7 +252,7 @@ def run_shear(
         partial result attached as ``exc.result``.
     """
     t_wall = time.perf_counter()
-    ref = _reference_shape(shape, p, aspect_ratio, axis)
+    ref = reference_shape(shape, p, aspect_ratio, axis)
     prob = ShearProblem(ref, Ca, dict(law=law, Cb=Cb, skalak_C=skalak_C, prestress=prestress,
                                       upsample=upsample),
                         nthreads=nthreads)

@@ -42,7 +42,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .case import Case, CaseError, load_case, yaml_load
+from .case import Case, CaseError, format_validation_error, load_case, yaml_load
 from .output import write_json, write_text
 
 log = logging.getLogger("capsort.sweep")
@@ -281,16 +281,7 @@ class Sweep:
 
 
 def _pydantic_message(err: ValidationError, source: str) -> str:
-    first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"])
-    msg = first["msg"].removeprefix("Value error, ")
-    if first["type"] == "extra_forbidden":
-        return f"{source}: {loc}: unknown key (base, description, set, vary, zip, name)"
-    if first["type"] == "value_error":
-        return f"{source}: {msg}"  # our validators name the key themselves
-    if first["type"] == "missing":
-        return f"{source}: {loc}: required"
-    return f"{source}: {loc or 'sweep'}: {msg}"
+    return format_validation_error(err, source, known="base, description, set, vary, zip, name")
 
 
 def _read_base(base: str | dict, sweep_dir: Path, source: str) -> dict:

@@ -78,7 +78,9 @@ def mesh_box_model(
             affine = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, period, 0, 0, 0, 1]
             gmsh.model.mesh.setPeriodic(2, [faces["z+"]], [faces["z-"]], affine)
             periodic_surfaces = [(faces["z+"], faces["z-"])]
-        for group in ("inlet", "outlet", "wall"):
+        names = ["inlet", "outlet", "wall"]
+        names += sorted({g for g in face_groups.values() if g and g not in names})
+        for group in names:
             tags = [faces[f] for f in FACE_NAMES if face_groups.get(f) == group]
             if tags:  # gmsh drops empty groups; filled in below
                 gmsh.model.addPhysicalGroup(2, tags, name=group)
@@ -265,6 +267,7 @@ def build_duct(
     h: float = 0.6,
     z_periodic: bool = False,
     h_min: float | None = None,
+    mirror_symmetric: bool = False,
     verbose: bool = False,
 ) -> DomainMesh:
     """Straight rectangular duct along x.
@@ -287,6 +290,10 @@ def build_duct(
         If given, size ``h_min`` within :func:`duct_refine_radius` of the axis
         ``y = z = 0`` (for ``z_periodic``: of the plane ``y = 0``, since z is then
         homogeneous), growing at rate :data:`SIZE_GROWTH` to ``h``.
+    mirror_symmetric : bool
+        Mesh the half ``y >= 0`` and reflect it, so that the mesh is exactly
+        symmetric about ``y = 0`` (solutions then inherit the symmetry to solver
+        tolerance, which tests of mirrored trajectories need).
     verbose : bool
         Print gmsh's messages.
 
@@ -306,10 +313,12 @@ def build_duct(
     params = {
         "builder": "duct", "width": width, "height": height, "length": length, "h": h,
         "z_periodic": bool(z_periodic), "h_min": h_min,
+        "mirror_symmetric": bool(mirror_symmetric),
     }
-    lower = [-length / 2, -width / 2, -height / 2]
+    lower = [-length / 2, 0.0 if mirror_symmetric else -width / 2, -height / 2]
     upper = [length / 2, width / 2, height / 2]
-    groups = {"x-": "inlet", "x+": "outlet", "y-": "wall", "y+": "wall"}
+    groups = {"x-": "inlet", "x+": "outlet", "y-": "mirror" if mirror_symmetric else "wall",
+              "y+": "wall"}
     zgroup = None if z_periodic else "wall"
     groups.update({"z-": zgroup, "z+": zgroup})
 
@@ -324,7 +333,12 @@ def build_duct(
         )
         return [f]
 
-    return mesh_box_model(
+    mesh = mesh_box_model(
         lower, upper, h=h, face_groups=groups, params=params, z_periodic=bool(z_periodic),
         add_fields=add_fields, h_min=h_min, verbose=verbose,
     )
+    if mirror_symmetric:
+        from .symmetry import mirror_y
+
+        mesh = mirror_y(mesh, plane_group="mirror")
+    return mesh

@@ -40,6 +40,7 @@ __all__ = [
     "neighbour_pairs",
     "default_alpha",
     "default_cutoff",
+    "blake_velocity",
     "H_ALPHA_RULE",
 ]
 

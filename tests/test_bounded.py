@@ -53,22 +53,25 @@ def axial_speed(result, t_from: float) -> float:
 
 
 def test_mirror_symmetry_of_the_trajectory():
-    """h_ini -> -h_ini mirrors y(t).
+    """h_ini -> -h_ini gives the mirrored trajectory, to round-off on a symmetric mesh.
 
-    The gmsh mesh is not mirror-symmetric, so the two runs differ by the
-    discretisation error of the flow, not by round-off: the undisturbed flow's
-    asymmetry on this mesh is ~1e-2 of the centreline velocity (measured in
-    tests/test_stokes.py), so over 0.6 flow times y can differ by ~0.6 * 1e-2 *
-    (dv/dy offset); we allow 5e-3 a against a lateral drift that is itself
-    checked to be nonzero-signed consistently.
+    With ``scene.mesh.mirror_symmetric`` the duct mesh is the reflection of its
+    half, the capsule grid is symmetric under φ -> -φ and the direct solver has
+    no warm start, so every operation of the mirrored run is the mirror image
+    of the original one: y must flip sign and x, z agree to ~1e-9 a (round-off
+    accumulated over the steps), while the offset itself is 0.5 a.
     """
-    up = capsort.run(case_with(capsule__h_ini=0.5))
-    down = capsort.run(case_with(capsule__h_ini=-0.5))
-    y_up, y_down = up.series["centroid"][:, 1], down.series["centroid"][:, 1]
-    n = min(len(y_up), len(y_down))
-    assert np.max(np.abs(y_up[:n] + y_down[:n])) < 5e-3
-    x_up, x_down = up.series["centroid"][:n, 0], down.series["centroid"][:n, 0]
-    assert np.max(np.abs(x_up - x_down)) < 5e-3
+    mesh = {"h_max": 1.0, "h_min": 0.5, "mirror_symmetric": True}
+    up = capsort.run(case_with(capsule__h_ini=0.5, scene__mesh=mesh, numerics__solver="direct"))
+    down = capsort.run(case_with(capsule__h_ini=-0.5, scene__mesh=mesh,
+                                 numerics__solver="direct"))
+    assert len(up.series["t"]) == len(down.series["t"])
+    c_up, c_down = up.series["centroid"], down.series["centroid"]
+    assert c_up[0, 1] == pytest.approx(0.5, abs=1e-12)
+    assert np.max(np.abs(c_up[:, 1] + c_down[:, 1])) < 1e-9
+    assert np.max(np.abs(c_up[:, [0, 2]] - c_down[:, [0, 2]])) < 1e-9
+    # and the capsule did move and drift laterally, so the comparison means something
+    assert c_up[-1, 0] - c_up[0, 0] > 0.3 and abs(c_up[-1, 1] - 0.5) > 1e-6
 
 
 def test_stiff_capsule_moves_like_its_finer_reference_and_floppy_is_faster():

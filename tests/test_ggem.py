@@ -515,3 +515,29 @@ def test_z_periodic_images_make_the_field_translation_invariant():
     rms, mx = _rel_errors(u_seam, u_mid)
     print(f"periodic shift: rms {rms:.2e} max {mx:.2e}")
     assert rms < 2e-2 and mx < 3e-2, (rms, mx)
+
+
+def test_quadrature_weights_act_as_point_forces():
+    """``weights`` (surface areas) multiply tractions into point forces."""
+    alpha = 2.0
+    src = RNG.uniform(-1, 1, size=(40, 3))
+    trac = RNG.normal(size=(40, 3))
+    w = RNG.uniform(0.01, 0.1, size=40)
+    solver = GGEMSolver(None, alpha)
+    a = solver.velocity_from_traction(src, trac, w, src)
+    b = solver.velocity(src, trac * w[:, None], src)
+    np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
+
+
+def test_warm_start_reuses_previous_solution(wall_box):
+    """A repeated call starts MINRES from the last solution: (almost) no iterations."""
+    op, h = wall_box
+    solver = GGEMSolver(op, ggem.default_alpha(h))
+    y = np.array([[0.2, 0.1, 1.4]])
+    F = np.array([[0.0, 1.0, 0.5]])
+    pts = _ball_points(y[0], 0.3, 1.0, n=20)
+    first = solver.parts(y, F, pts)
+    second = solver.parts(y, F, pts)
+    assert first.solve_iterations > 20
+    assert second.solve_iterations <= 2
+    np.testing.assert_allclose(second.total, first.total, atol=1e-6 * np.abs(first.total).max())
