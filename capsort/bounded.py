@@ -20,6 +20,14 @@ solved once per mesh and cached.
 
 The state integrated in time is the degree-``p`` coefficient set of the node
 positions, as in :mod:`capsort.shear` (nodal advection + projection on degree ``p``).
+
+Contact with the walls (unresolved lubrication films) has two parts: a
+short-range repulsive traction added to the membrane load
+(:class:`WallRepulsion`, a force, so its flow is a Stokes flow) and a
+kinematic backstop on the projected node velocity (:class:`ContactLimiter`,
+applied by :class:`BoundedProblem` in coefficient space, because a clamp of
+the nodal velocity is undone by the projection).  Both vanish identically
+when no node is within ``numerics.wall_repulsion_range`` of a wall.
 """
 
 from __future__ import annotations
@@ -33,7 +41,7 @@ import numpy as np
 from .capsule_problem import CapsuleProblem, reference_shape
 from .case import default_outlet_station
 from .geometry.distance import BoundaryDistance
-from .geometry.surface import CapsuleSurface
+from .geometry.surface import CapsuleSurface, SphericalGrid
 from .solvers.ggem import default_alpha, global_free_velocity
 from .stepping import NumericalTrouble
 
@@ -108,8 +116,9 @@ class BoundedVelocity:
         self.last_parts = parts
         out = ~(inside & parts.inside)
         u = u_inf + (u_sl - u_gf + parts.global_) / self.Ca
-        if self.repulsion is not None:
-            u = self.repulsion.limit_approach(X, u)
+        # The contact limiter is not applied here: a nodal clamp is undone by the
+        # projection on degree p (see ContactLimiter); BoundedProblem applies it to
+        # the projected velocity instead.
         if np.any(out):
             # A trial Runge–Kutta stage may overshoot a wall: NaN makes the integrator
             # reject the step and retry smaller; an accepted state is checked by
@@ -170,7 +179,12 @@ class WallRepulsion:
         return (self.amplitude * s * s)[:, None] * n
 
     def limit_approach(self, points: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Remove the wall-ward normal velocity of nodes closer than ``d0/2``.
+        """Remove the wall-ward normal velocity of nodes closer than ``d0/2`` (nodal only).
+
+        Not used by the coupled run any more: applied to the nodal velocity it
+        is undone by the projection on degree ``p`` (see :class:`ContactLimiter`,
+        which enforces the same rule on the projected velocity).  Kept for
+        nodal (non-spectral) uses and as the reference in the tests.
 
         A contact constraint that ramps in linearly between ``d0`` and ``d0/2``:
         the film between membrane and wall can thin but never close, which is
@@ -183,6 +197,114 @@ class WallRepulsion:
             return u
         un = np.einsum("ij,ij->i", u, n)
         return u - (w * np.minimum(un, 0.0))[:, None] * n
+
+
+class ContactLimiter:
+    """Non-penetration of the walls, enforced on the velocity the nodes actually get.
+
+    The state is the degree-``p`` coefficient set, so node ``i`` moves with the
+    *projected* velocity ``v = P u`` (``P`` = synthesis ∘ analysis on the grid,
+    a smoothing projection, not the identity), not with the nodal velocity ``u``
+    the flow solver returns.  A clamp on ``u`` at single nodes is spread by
+    ``P`` over the whole surface and largely undone at the node itself: in the
+    device at Ca = 0.3 a node clamped to zero wall-ward speed still approached
+    the obstacle's back face at 0.6–1.6 U after projection, reached it, and the
+    run stopped (a node within round-off of a wall has an ill-defined wall
+    normal; the unsigned distance flips it and the repulsion then pushes the
+    node through).
+
+    Rule (the lubrication film can thin but never close): with ``d_i`` the wall
+    distance of node ``i``, ``n_i`` the unit vector from the closest wall point,
+    ``v_n = v_i·n_i`` and the ramp ``w_i = clip((d0 − d_i)/(d0/2), 0, 1)``
+    (0 beyond ``d0``, 1 inside ``d0/2``), the projected velocity must satisfy
+    ``v_n ≥ (1 − w_i) min(v0_n, 0)`` at every node, ``v0`` the unlimited projected
+    velocity: the wall-ward speed fades
+    linearly to zero between ``d0`` and ``d0/2``, so a node that comes in at
+    speed ``V`` approaches ``d0/2`` exponentially (rate ``2V/d0``) and cannot
+    reach the wall in the time-continuous dynamics.  Tangential motion is
+    untouched.  The correction is the nodal velocity ``δu = Σ_j λ_j n_j e_j``
+    along the wall normals of the violating nodes whose projection restores the
+    bound exactly there: ``v_n,i + Σ_j (n_i·n_j) P_ij λ_j = (1 − w_i) min(v0_n,i, 0)`` (a small dense
+    least-squares system, active set re-checked a few times).  If no node is
+    within ``d0`` of a wall the velocity is returned unchanged (bit for bit);
+    when one is, the correction is a smooth degree-``p`` field and so slightly
+    changes the velocity of the whole capsule — the unavoidable price of a
+    global (spectral) representation, and the same as a repulsive force would.
+
+    Parameters
+    ----------
+    walls : capsort.geometry.distance.BoundaryDistance
+    range_ : float
+        ``d0`` (units ``a``), the repulsion range.
+    grid : capsort.geometry.surface.SphericalGrid
+    """
+
+    def __init__(self, walls, range_: float, grid, nthreads: int = 1, rounds: int = 4):
+        self.walls = walls
+        self.d0 = float(range_)
+        self.grid = grid
+        self.nthreads = nthreads
+        self.rounds = int(rounds)
+        self._P = None
+        self.active = 0  # nodes corrected at the last call (diagnostics)
+
+    @property
+    def P(self) -> np.ndarray:
+        """Scalar projection matrix, ``(P f)_i = Σ_j P[i, j] f_j`` (built once)."""
+        if self._P is None:
+            n = self.grid.npoints
+            eye = np.eye(n).reshape((n,) + self.grid.shape)
+            R = self.grid.synthesis(self.grid.analysis(eye, self.nthreads), self.nthreads)
+            self._P = R.reshape(n, n).T.copy()
+        return self._P
+
+    def coefficients(self, X: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Coefficients of the limited velocity; ``X (n, 3)`` nodes, ``u (3, ntheta, nphi)``."""
+        alm = self.grid.analysis(u, self.nthreads)
+        self.active = 0
+        d, n = self.walls.query(X)
+        w = np.clip((self.d0 - d) / (0.5 * self.d0), 0.0, 1.0)
+        band = np.flatnonzero(w > 0)
+        if band.size == 0:
+            return alm
+        U = np.asarray(u, dtype=float).reshape(3, -1).T.copy()  # (N, 3)
+        P = self.P
+        # Allowed wall-ward speed, from the unlimited projected velocity v0.
+        vn0 = np.einsum("ij,ij->i", P[band] @ U, n[band])
+        target = np.full(len(w), -np.inf)
+        target[band] = (1.0 - w[band]) * np.minimum(vn0, 0.0)
+        active = np.zeros(0, dtype=np.int64)
+        for _ in range(self.rounds):
+            vn = np.einsum("ij,ij->i", P[band] @ U, n[band])
+            bad = vn < target[band] - 1e-12 * (1.0 + np.abs(vn))
+            if not np.any(bad):
+                break
+            active = np.union1d(active, band[bad])
+            vna = np.einsum("ij,ij->i", P[active] @ U, n[active])
+            # Equality on the active set (nodes once active stay pinned to their bound).
+            M = (n[active] @ n[active].T) * P[np.ix_(active, active)]
+            lam = np.linalg.lstsq(M, target[active] - vna, rcond=1e-10)[0]
+            U[active] += lam[:, None] * n[active]
+        self.active = int(active.size)
+        if active.size == 0:
+            return alm
+        return self.grid.analysis(U.T.reshape(u.shape), self.nthreads)
+
+
+class BoundedProblem(CapsuleProblem):
+    """:class:`CapsuleProblem` whose right-hand side applies a :class:`ContactLimiter`."""
+
+    def __init__(self, reference, velocity, membrane_kw=None, nthreads: int = 1,
+                 contact: ContactLimiter | None = None):
+        super().__init__(reference, velocity, membrane_kw, nthreads)
+        self.contact = contact
+
+    def rhs(self, t: float, coeffs: np.ndarray) -> np.ndarray:
+        surf = self.surface(coeffs)
+        u = self.velocity(surf)
+        if self.contact is None or not np.all(np.isfinite(u)):
+            return self.grid.analysis(u, self.nthreads)
+        return self.contact.coefficients(surf.points(), u)
 
 
 def ggem_parameters(mesh_params: dict, alpha: float | None, cutoff: float | None):
@@ -250,7 +372,9 @@ class BoundedRun:
 
         mkw = dict(law=c.law, Cb=c.Cb, skalak_C=c.skalak_C, prestress=c.prestress,
                    upsample=nm.upsample)
-        self.problem = CapsuleProblem(ref, self.velocity, mkw, nm.nthreads)
+        contact = (ContactLimiter(self.walls, nm.wall_repulsion_range, SphericalGrid(nm.degree),
+                                  nm.nthreads) if nm.wall_repulsion > 0 else None)
+        self.problem = BoundedProblem(ref, self.velocity, mkw, nm.nthreads, contact=contact)
         self.reference = ref
         self.station = default_outlet_station(case.scene)
         self.setup_s = time.perf_counter() - t0

@@ -35,7 +35,8 @@ def flow_figure(path: str | Path, flow, params: dict, z: float = 0.0, n: int = 2
     n : grid points along x
     """
     plt = _pyplot()
-    pts_all = np.asarray(flow.mesh_points) if hasattr(flow, "mesh_points") else None
+    op = getattr(flow, "op", None)
+    pts_all = np.asarray(op.domain.points) if op is not None else None
     if pts_all is not None:
         lo, hi = pts_all.min(axis=0), pts_all.max(axis=0)
     else:

@@ -75,23 +75,25 @@ def test_mirror_symmetry_of_the_trajectory():
 
 
 def test_stiff_capsule_moves_like_its_finer_reference_and_floppy_is_faster():
-    """A stiff capsule (Ca = 0.01) on the axis: speed vs a finer run of the same solver.
+    """A stiff capsule (Ca = 0.05, D ~ 1e-3: rigid-like) on the duct axis.
 
-    Reference: the same capsule with mesh h = 0.7/0.35 and degree 12.  The
-    coarse run's speed must agree within 3 % (the FE error of the wall
-    correction at h = 0.5 near a capsule of radius 1 in a duct 4 high, which
-    the reference run shows to be ~1-2 %).  A floppy capsule (Ca = 0.3)
-    elongates along the axis, narrows and so moves faster than the near-rigid
-    one in the same Poiseuille-like flow (it samples less of the slow fluid
-    near the walls): that ordering must hold by far more than the error.
+    Reference: the same capsule with mesh h = 0.8/0.4 and degree 10.  Measured
+    (2026-12-12): coarse 1.81287, reference 1.81218 U, a relative difference of
+    4e-4; the tolerance 2e-3 leaves a factor 5 for platform round-off in the
+    solvers.  A floppy capsule (Ca = 0.3) deforms, which at these times reduces
+    its drag against the Poiseuille-like flow, and it moves faster than the
+    rigid-like one (measured +0.45 % over t in [1.5, 2]); that is required to
+    exceed the tolerance of the speed itself, so an error of the size allowed
+    above could not produce it.
     """
-    stiff = capsort.run(case_with(capsule__Ca=0.01, numerics__t_end=0.8))
-    ref = capsort.run(case_with(capsule__Ca=0.01, numerics__t_end=0.8, numerics__degree=12,
-                                scene__mesh={"h_max": 0.7, "h_min": 0.35}))
-    v, v_ref = axial_speed(stiff, 0.3), axial_speed(ref, 0.3)
-    assert abs(v / v_ref - 1) < 0.03, (v, v_ref)
+    tol = 2e-3
+    stiff = capsort.run(case_with(capsule__Ca=0.05, numerics__t_end=0.5))
+    ref = capsort.run(case_with(capsule__Ca=0.05, numerics__t_end=0.5, numerics__degree=10,
+                                scene__mesh={"h_max": 0.8, "h_min": 0.4}))
+    v, v_ref = axial_speed(stiff, 0.2), axial_speed(ref, 0.2)
+    assert abs(v / v_ref - 1) < tol, (v, v_ref)
     floppy = capsort.run(case_with(capsule__Ca=0.3, numerics__t_end=2.0))
-    assert axial_speed(floppy, 1.5) > v_ref * 1.01
+    assert axial_speed(floppy, 1.5) > v_ref * (1 + tol)
     for r in (stiff, ref, floppy):
         assert r.summary["volume_drift"] < 1e-3
 
@@ -168,3 +170,97 @@ def test_start_outside_the_domain_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2 and "capsule" in err and len(err.splitlines()) == 1
     shutil.rmtree(tmp_path / "run", ignore_errors=True)
+
+
+class _PlaneWall:
+    """The no-slip plane ``y = 0`` as a wall-distance object (``query`` like BoundaryDistance)."""
+
+    def query(self, points):
+        P = np.atleast_2d(points)
+        n = np.zeros_like(P)
+        n[:, 1] = np.where(P[:, 1] >= 0, 1.0, -1.0)
+        return np.abs(P[:, 1]), n
+
+
+def _push_against_plane(limit_in_coefficients: bool, t_end: float = 1.5, strength: float = 100.0,
+                        speed: float = 1.0):
+    """A Ca = 0.3 capsule driven at unit speed toward the plane y = 0 (free-space membrane flow).
+
+    Node velocity ``u = -e_y + SL[f]/Ca`` (the membrane's own free-space flow),
+    released with a gap of 0.2 > d0 = 0.15.  Returns the smallest signed node
+    height ``y`` over all accepted steps and the final surface.
+    """
+    from capsort.bounded import BoundedProblem, ContactLimiter, WallRepulsion
+    from capsort.capsule_problem import CapsuleProblem, reference_shape
+    from capsort.geometry.surface import SphericalGrid
+    from capsort.solvers.single_layer import SingleLayer
+    from capsort.stepping import integrate
+
+    p, Ca, d0 = 8, 0.3, 0.15
+    push = 1.5 * Ca * speed  # free-space speed `speed`
+    walls = _PlaneWall()
+    sl = SingleLayer(p)
+    ref = reference_shape("sphere", p, center=(0.0, 1.2, 0.0))
+    rep = WallRepulsion(walls, Ca, strength=strength, range_=d0)
+    nodal = rep
+
+    def velocity(surf, traction):
+        f = traction.copy()
+        f[1] -= push  # uniform traction: net force 4 pi push, free-space speed 2 push/(3 Ca)
+        f = f + rep.traction(surf.points()).T.reshape(f.shape)
+        u = sl.on_surface(surf, f).reshape(3, -1).T / Ca
+        if not limit_in_coefficients:  # the former nodal clamp, projected afterwards
+            u = nodal.limit_approach(surf.points(), u)
+        return u.T.reshape(surf.grid.shape)
+
+    mkw = dict(law="neo_hookean", Cb=0.0)
+    if limit_in_coefficients:
+        prob = BoundedProblem(ref, velocity, mkw, contact=ContactLimiter(walls, d0,
+                                                                          SphericalGrid(p)))
+    else:
+        prob = CapsuleProblem(ref, velocity, mkw)
+    lowest = [np.inf]
+
+    def watch(t, y, info):
+        lowest[0] = min(lowest[0], float(prob.surface(y).points()[:, 1].min()))
+
+    res = integrate(prob.rhs, ref.coeffs, 0.0, t_end, dt=1e-3, dt_max=0.25, rtol=0.0,
+                    atol=2e-4, callbacks=[watch])
+    return lowest[0], prob.surface(res.state)
+
+
+def test_contact_limiter_keeps_a_pushed_capsule_off_the_wall():
+    """The contact rule holds for the nodes' actual (projected) motion.
+
+    The limiter alone (repulsion off, so that it is what is tested) must stop a
+    capsule driven at speed U against a plane (0.8 flow times: it would travel
+    0.8 against a gap of 0.2): no node closer than d0/2 = 0.075, less the
+    explicit-step overshoot, which the step controller (2e-4 per step) keeps
+    far below 0.005.  The former clamp of the nodal velocity, undone by the
+    projection on degree p (a node clamped to zero speed still moved at ~0.5 U
+    after projection), lets the nodes through to 0.046 in the same test: that
+    is checked too, so the test fails if the limiter regresses to it.  (Volume
+    is not checked: a kinematic contact constraint is not divergence-free; in
+    the runs the repulsion, a force, does most of the work.)
+    """
+    low, surf = _push_against_plane(True, t_end=0.8, strength=0.0)
+    assert low > 0.075 - 0.005, low
+    assert surf.centroid()[1] < 0.7  # it did reach the wall and flatten against it
+    low_nodal, _ = _push_against_plane(False, t_end=0.8, strength=0.0)
+    assert low_nodal < 0.06, low_nodal
+
+
+def test_contact_limiter_changes_nothing_away_from_walls():
+    """No node within d0 of a wall: the right-hand side is bit-identical to the projection."""
+    from capsort.bounded import ContactLimiter
+    from capsort.geometry.surface import SphericalGrid, sphere
+
+    p = 8
+    grid = SphericalGrid(p)
+    surf = sphere(p, center=(0.0, 1.16, 0.0))  # lowest node at y > 0.15
+    assert surf.points()[:, 1].min() > 0.15
+    rng = np.random.default_rng(1)
+    u = rng.standard_normal((3,) + grid.shape)
+    lim = ContactLimiter(_PlaneWall(), 0.15, grid)
+    assert np.array_equal(lim.coefficients(surf.points(), u), grid.analysis(u))
+    assert lim.active == 0
