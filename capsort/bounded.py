@@ -224,12 +224,20 @@ class ContactLimiter:
     reach the wall in the time-continuous dynamics.  Tangential motion is
     untouched.  The correction is the nodal velocity ``δu = Σ_j λ_j n_j e_j``
     along the wall normals of the violating nodes whose projection restores the
-    bound exactly there: ``v_n,i + Σ_j (n_i·n_j) P_ij λ_j = (1 − w_i) min(v0_n,i, 0)`` (a small dense
-    least-squares system, active set re-checked a few times).  If no node is
+    bound exactly there, ``v_n,i + Σ_j (n_i·n_j) P_ij λ_j = (1 − w_i) min(v0_n,i, 0)``
+    (a small dense least-squares system, active set re-checked a few times).  If no node is
     within ``d0`` of a wall the velocity is returned unchanged (bit for bit);
     when one is, the correction is a smooth degree-``p`` field and so slightly
     changes the velocity of the whole capsule — the unavoidable price of a
     global (spectral) representation, and the same as a repulsive force would.
+
+    Caveat: the constraint is kinematic, not a Stokes flow, so it does not
+    conserve the enclosed volume (it removes inflow at the contact without the
+    compensating lubrication-pressure flow elsewhere).  At the device's coarse
+    test resolution (degree 8, Ca = 0.3) the volume fell by a further ~15 %
+    while it acted at the obstacle's rear corner; ``numerics.volume_correction``
+    restores it after every step.  The repulsion (a force) stops most
+    approaches before the limiter has to act.
 
     Parameters
     ----------
@@ -339,6 +347,10 @@ class BoundedRun:
     the capsule until the stop rule: the centroid passes the outlet station,
     ``numerics.t_end``, or stagnation (travel below ``STAGNATION_DISTANCE`` over
     ``STAGNATION_WINDOW`` flow times, e.g. stuck on the obstacle).
+
+    With ``numerics.wall_repulsion > 0`` both contact safeguards act: the
+    repulsive traction (:class:`WallRepulsion`) and the coefficient-space
+    contact limiter (:class:`ContactLimiter`, same range).
     """
 
     SERIES = ("t", "centroid", "velocity", "extent", "area", "volume", "max_tension",

@@ -21,6 +21,7 @@ import numpy as np
 
 from .box import SIZE_GROWTH, _positive
 from .mesh import DomainMesh
+from .symmetry import mirror_y
 from .user_mesh import gmsh_session, model_to_domain_mesh, set_mesh_size_options
 
 OBSTACLE_SHAPES = ("semicircle", "none")
@@ -96,10 +97,12 @@ def _add_half_ellipse(occ, z0: float, r: float, stretch: float) -> int:
 def _classify_faces(gmsh, *, x_in, x_out, z_lo, z_hi, scale) -> dict[str, list[int]]:
     """Sort the surfaces of the extruded volume by their bounding boxes."""
     tol = 1e-7 * scale
-    faces = {"inlet": [], "outlet": [], "wall": [], "z-": [], "z+": []}
+    faces = {"inlet": [], "outlet": [], "wall": [], "z-": [], "z+": [], "mirror": []}
     for _, tag in gmsh.model.getEntities(2):
-        x0, _y0, z0, x1, _y1, z1 = gmsh.model.getBoundingBox(2, tag)
-        if abs(z0 - z_lo) < tol and abs(z1 - z_lo) < tol:
+        x0, y0, z0, x1, y1, z1 = gmsh.model.getBoundingBox(2, tag)
+        if abs(y0) < tol and abs(y1) < tol:
+            faces["mirror"].append(tag)
+        elif abs(z0 - z_lo) < tol and abs(z1 - z_lo) < tol:
             faces["z-"].append(tag)
         elif abs(z0 - z_hi) < tol and abs(z1 - z_hi) < tol:
             faces["z+"].append(tag)
@@ -213,6 +216,11 @@ def build_device(
             half = _add_half_ellipse(occ, z0, r, xi)
             cut, _ = occ.cut([(2, section)], [(2, half)])
             section = cut[0][1]
+        # Mesh the half y >= 0 only and reflect it (mirror_y below): the mesh is then
+        # exactly symmetric about y = 0, like the device, and so are its solutions.
+        upper = occ.addRectangle(-L_in - 1, 0.0, z0, L_in + L_d + 2, y_out + 1)
+        kept, _ = occ.intersect([(2, section)], [(2, upper)])
+        section = kept[0][1]
         ext = occ.extrude([(2, section)], 0, 0, H)
         volume = [t for d, t in ext if d == 3][0]
         occ.synchronize()
@@ -244,6 +252,7 @@ def build_device(
         gmsh.model.addPhysicalGroup(2, faces["inlet"], name="inlet")
         gmsh.model.addPhysicalGroup(2, faces["outlet"], name="outlet")
         gmsh.model.addPhysicalGroup(2, sorted(walls), name="wall")
+        gmsh.model.addPhysicalGroup(2, sorted(faces["mirror"]), name="mirror")
         gmsh.model.addPhysicalGroup(3, [volume], name="fluid")
 
         fields = _device_size_fields(
@@ -259,7 +268,7 @@ def build_device(
             gmsh, params=params, source="device mesh",
             periodic_surfaces=periodic_surfaces, period=H if z_periodic else None,
         )
-    return mesh
+    return mirror_y(mesh, plane_group="mirror")
 
 
 def _device_size_fields(gmsh, *, obstacle_faces, W, H, L_in, r, tan, h_min, h_max, rhw):

@@ -27,8 +27,9 @@ def mirror_y(half: DomainMesh, plane_group: str = "mirror", tol: float = 1e-10) 
         orientation, so mirrored tets and triangles have two vertices swapped
         (tets stay positive, boundary normals outward).
     """
-    P = half.points
+    P = half.points.copy()
     on_plane = np.abs(P[:, 1]) < tol
+    P[on_plane, 1] = 0.0  # exactly on the plane, so that the mirror is exact
     off = np.flatnonzero(~on_plane)
     image = np.arange(len(P))
     image[off] = len(P) + np.arange(len(off))

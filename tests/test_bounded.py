@@ -184,16 +184,20 @@ class _PlaneWall:
 
 def _push_against_plane(limit_in_coefficients: bool, t_end: float = 1.5, strength: float = 100.0,
                         speed: float = 1.0):
-    """A Ca = 0.3 capsule driven at unit speed toward the plane y = 0 (free-space membrane flow).
+    """A Ca = 0.3 capsule driven toward the plane y = 0 by a uniform traction.
 
-    Node velocity ``u = -e_y + SL[f]/Ca`` (the membrane's own free-space flow),
-    released with a gap of 0.2 > d0 = 0.15.  Returns the smallest signed node
+    Node velocity ``u = SL[f + f_push + f_rep]/Ca`` (free-space single layer;
+    ``f_push`` uniform along -y, sized so the free-space speed is ``speed``;
+    ``f_rep`` the wall repulsion of the given strength, 0 = off), released with
+    a gap of 0.2 > d0 = 0.15.  The wall enters only through the contact
+    safeguards, which is what is tested.  Returns the smallest signed node
     height ``y`` over all accepted steps and the final surface.
     """
-    from capsort.bounded import BoundedProblem, ContactLimiter, WallRepulsion
-    from capsort.capsule_problem import CapsuleProblem, reference_shape
     from capsort.geometry.surface import SphericalGrid
     from capsort.solvers.single_layer import SingleLayer
+
+    from capsort.bounded import BoundedProblem, ContactLimiter, WallRepulsion
+    from capsort.capsule_problem import CapsuleProblem, reference_shape
     from capsort.stepping import integrate
 
     p, Ca, d0 = 8, 0.3, 0.15
@@ -252,8 +256,9 @@ def test_contact_limiter_keeps_a_pushed_capsule_off_the_wall():
 
 def test_contact_limiter_changes_nothing_away_from_walls():
     """No node within d0 of a wall: the right-hand side is bit-identical to the projection."""
-    from capsort.bounded import ContactLimiter
     from capsort.geometry.surface import SphericalGrid, sphere
+
+    from capsort.bounded import ContactLimiter
 
     p = 8
     grid = SphericalGrid(p)

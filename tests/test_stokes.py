@@ -392,10 +392,10 @@ def test_device_mirror_symmetry(device_flow):
     ok = ia & ib
     assert ok.sum() > 1000
     diff = np.abs(a[ok] - b[ok] * [1, -1, 1]).max()
-    # The gmsh mesh is not mirror-symmetric, so symmetry holds to the
-    # discretisation error (measured ~1e-2 of u_max at this coarse h), not to
-    # solver tolerance.
-    assert diff < 0.05 * np.nanmax(np.abs(a))
+    # The device mesh is built as the mirror image of its half y >= 0, so the
+    # discrete problem is exactly symmetric and the solution is symmetric to the
+    # solver tolerance (true residual 1e-9): allow 1e-6 of u_max.
+    assert diff < 1e-6 * np.nanmax(np.abs(a))
 
 
 # ------------------------------------------------------------- cache & vtu
