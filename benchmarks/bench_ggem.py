@@ -32,6 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from capsort.geometry.box import build_box
 from capsort.solvers.ggem import blake_velocity
 from capsort.solvers.hybrid import GGEMSolver, median_edge_length

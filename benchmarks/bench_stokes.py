@@ -50,10 +50,11 @@ def _flux(op, u, name):
 
 def run_one(scale: float, direct_max: int, inlet_length: float, diffuser_length: float) -> dict:
     """Measure one resolution (runs in its own process for a clean peak memory)."""
+    from skfem import LinearForm
+
     from capsort.geometry.builders import build_device
     from capsort.solvers.flow import inlet_dirichlet, inlet_geometry
     from capsort.solvers.stokes import StokesOperator
-    from skfem import LinearForm
 
     row = {"scale": scale, "h_max": BASE_H_MAX * scale, "h_min": BASE_H_MIN * scale}
     t0 = time.perf_counter()

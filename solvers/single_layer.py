@@ -51,8 +51,9 @@ from __future__ import annotations
 
 import ducc0
 import numpy as np
-from capsort.geometry.surface import SphericalGrid
 from scipy.special import erfc
+
+from capsort.geometry.surface import SphericalGrid
 
 __all__ = ["SingleLayer", "stokeslet_sum"]
 

@@ -2,12 +2,13 @@
 
 import numpy as np
 import pytest
+from numpy.polynomial.legendre import leggauss
+
 from capsort.solvers.duct_profile import (
     plane_poiseuille_profile,
     rectangular_duct_mean_over_max,
     rectangular_duct_profile,
 )
-from numpy.polynomial.legendre import leggauss
 
 
 def _mean(width, height, n=160):

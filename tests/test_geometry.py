@@ -18,6 +18,8 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
+
 from capsort.geometry import box as box_module
 from capsort.geometry.builders import (
     DomainMesh,
@@ -31,7 +33,6 @@ from capsort.geometry.builders import (
     load_mesh_file,
 )
 from capsort.geometry.user_mesh import boundary_facets, gmsh_session
-from scipy.integrate import quad
 
 COARSE = dict(h_max=1.2, h_min=0.5)  # cheap device variants for the shape checks
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import skfem
+
 from capsort.solvers import ggem
 from capsort.solvers.ggem import (
     apply_global,

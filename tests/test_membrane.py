@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from capsort.geometry.surface import CapsuleSurface, SphericalGrid, ellipsoid, oblate, sphere
 
+from capsort.geometry.surface import CapsuleSurface, SphericalGrid, ellipsoid, oblate, sphere
 from capsort.membrane import Membrane
 
 

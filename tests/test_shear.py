@@ -21,8 +21,8 @@ grid (de-aliasing, capsort.membrane).  No extra filtering is applied.
 
 import numpy as np
 import pytest
-from capsort.geometry.surface import ellipsoid, sphere
 
+from capsort.geometry.surface import ellipsoid, sphere
 from capsort.shear import ShearProblem, run_shear, taylor_deformation
 from capsort.stepping import NumericalTrouble, integrate
 

@@ -7,6 +7,7 @@ p = 8: 5.0e-5, p = 12: 6.6e-7, p = 16: 8.4e-9, p = 20: 1.1e-10.
 
 import numpy as np
 import pytest
+
 from capsort.geometry.surface import ellipsoid, sphere
 from capsort.solvers.single_layer import SingleLayer
 

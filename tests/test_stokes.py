@@ -9,6 +9,8 @@ and the benchmark), with a factor ~1.5-2 of margin.
 
 import numpy as np
 import pytest
+from skfem import Functional, LinearForm
+
 from capsort.geometry.mesh import DomainMesh
 from capsort.solvers.duct_profile import (
     plane_poiseuille_profile,
@@ -18,7 +20,6 @@ from capsort.solvers.duct_profile import (
 from capsort.solvers.flow import undisturbed_flow, write_flow_vtu
 from capsort.solvers.locate import PointLocator
 from capsort.solvers.stokes import StokesOperator
-from skfem import Functional, LinearForm
 
 builders = pytest.importorskip("capsort.geometry.builders",
                                reason="capsort.geometry.builders (gmsh meshes) not available")
