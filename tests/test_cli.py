@@ -105,3 +105,29 @@ def test_atomic_write_interrupted_leaves_previous_file(tmp_path):
         raise RuntimeError("killed mid-write")
     assert target.read_text() == '{"status": "old"}'
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+
+
+def test_mesh_file_without_inlet_group_exits_2(tmp_path, capsys):
+    """A user's mesh must carry the groups inlet, outlet and wall; the error names the missing one."""
+    import gmsh
+
+    msh = tmp_path / "no_inlet.msh"
+    gmsh.initialize(interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add("no_inlet")
+        box = gmsh.model.occ.addBox(0, 0, 0, 4, 2, 2)
+        gmsh.model.occ.synchronize()
+        faces = [t for _, t in gmsh.model.getBoundary([(3, box)], oriented=False)]
+        gmsh.model.addPhysicalGroup(2, faces[:1], name="outlet")
+        gmsh.model.addPhysicalGroup(2, faces[1:], name="wall")
+        gmsh.model.addPhysicalGroup(3, [box], name="fluid")
+        gmsh.option.setNumber("Mesh.MeshSizeMax", 1.0)
+        gmsh.model.mesh.generate(3)
+        gmsh.write(str(msh))
+    finally:
+        gmsh.finalize()
+    case = write(tmp_path, f"scene: {{kind: mesh, file: {msh.name}}}\n")
+    code, err = run_cli(["check", str(case)], capsys)
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "inlet" in err and "no_inlet.msh" in err
