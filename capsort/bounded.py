@@ -225,8 +225,8 @@ class ContactLimiter:
     untouched.  The correction is the nodal velocity ``δu = Σ_j λ_j n_j e_j``
     along the wall normals of the violating nodes whose projection restores the
     bound exactly there, ``v_n,i + Σ_j (n_i·n_j) P_ij λ_j = (1 − w_i) min(v0_n,i, 0)``
-    (a small dense least-squares system, truncated SVD, active set re-checked a
-    few times).  If no node is
+    (a small dense least-squares system, active set re-checked a few times).  If
+    no node is
     within ``d0`` of a wall the velocity is returned unchanged (bit for bit);
     when one is, the correction is a smooth degree-``p`` field and so slightly
     changes the velocity of the whole capsule — the unavoidable price of a
@@ -292,13 +292,11 @@ class ContactLimiter:
             vna = np.einsum("ij,ij->i", P[active] @ U, n[active])
             # Equality on the active set (nodes once active stay pinned to their bound).
             M = (n[active] @ n[active].T) * P[np.ix_(active, active)]
-            # Truncated-SVD solve: a tip or corner draped by many nodes gives more
-            # active nodes than the degree-p field can move independently, M is
-            # then near-singular and an exact solve returns huge corrections
-            # (velocities ~1e7 seen at a drape); dropping the singular values below
-            # 1e-3 of the largest keeps the correction of the order of the removed
-            # wall-ward speed and meets the bound in the least-squares sense.
-            lam = np.linalg.lstsq(M, target[active] - vna, rcond=1e-3)[0]
+            # Least-squares solve with a tiny cut-off: this setting took both
+            # h_ini = 0.3 device runs past the obstacle's rear corner (a cut-off
+            # of 1e-3 lost the corner).  A tip draped by many nodes makes M
+            # near-singular; how to regularise that is still open (see README).
+            lam = np.linalg.lstsq(M, target[active] - vna, rcond=1e-10)[0]
             U[active] += lam[:, None] * n[active]
         self.active = int(active.size)
         if active.size == 0:

@@ -193,11 +193,10 @@ def _push_against_plane(limit_in_coefficients: bool, t_end: float = 1.5, strengt
     safeguards, which is what is tested.  Returns the smallest signed node
     height ``y`` over all accepted steps and the final surface.
     """
-    from capsort.geometry.surface import SphericalGrid
-    from capsort.solvers.single_layer import SingleLayer
-
     from capsort.bounded import BoundedProblem, ContactLimiter, WallRepulsion
     from capsort.capsule_problem import CapsuleProblem, reference_shape
+    from capsort.geometry.surface import SphericalGrid
+    from capsort.solvers.single_layer import SingleLayer
     from capsort.stepping import integrate
 
     p, Ca, d0 = 8, 0.3, 0.15
@@ -256,9 +255,8 @@ def test_contact_limiter_keeps_a_pushed_capsule_off_the_wall():
 
 def test_contact_limiter_changes_nothing_away_from_walls():
     """No node within d0 of a wall: the right-hand side is bit-identical to the projection."""
-    from capsort.geometry.surface import SphericalGrid, sphere
-
     from capsort.bounded import ContactLimiter
+    from capsort.geometry.surface import SphericalGrid, sphere
 
     p = 8
     grid = SphericalGrid(p)

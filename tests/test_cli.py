@@ -108,7 +108,8 @@ def test_atomic_write_interrupted_leaves_previous_file(tmp_path):
 
 
 def test_mesh_file_without_inlet_group_exits_2(tmp_path, capsys):
-    """A user's mesh must carry the groups inlet, outlet and wall; the error names the missing one."""
+    """A user's mesh must carry the groups inlet, outlet and wall; the error names the missing
+    one."""
     import gmsh
 
     msh = tmp_path / "no_inlet.msh"
