@@ -216,6 +216,20 @@ def format_validation_error(err: ValidationError, source: str, known: str = "") 
     return f"{source}: {loc or 'case'}: {msg}{got_txt}"
 
 
+def read_yaml_file(path: Path, what: str) -> Any:
+    """Parse a YAML file; a missing file or bad YAML is a :class:`CaseError` naming it."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise CaseError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    try:
+        return yaml_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise CaseError(f"{path}: not valid YAML{where}") from None
+
+
 def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
     """Apply ``key.path=value`` overrides (values parsed as YAML) to a case dict.
 
@@ -269,16 +283,7 @@ def load_case(source: str | Path | dict | Case, overrides=()) -> Case:
     else:
         path = Path(source)
         name = str(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise CaseError(f"{name}: cannot read case file ({exc.strerror or exc})") from None
-        try:
-            data = yaml_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}" if mark else ""
-            raise CaseError(f"{name}: not valid YAML{where}") from None
+        data = read_yaml_file(path, "case file")
         if data is None:
             data = {}
         if not isinstance(data, dict):

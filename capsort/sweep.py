@@ -42,7 +42,14 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .case import Case, CaseError, format_validation_error, load_case, yaml_load
+from .case import (
+    Case,
+    CaseError,
+    format_validation_error,
+    load_case,
+    read_yaml_file,
+    yaml_load,
+)
 from .output import write_json, write_text
 
 log = logging.getLogger("capsort.sweep")
@@ -332,16 +339,7 @@ def load_sweep(source: str | Path | dict, base_dir: str | Path | None = None) ->
     else:
         path = Path(source)
         text_source, sweep_dir = str(path), path.parent
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise CaseError(f"{path}: cannot read sweep file ({exc.strerror or exc})") from None
-        try:
-            data = yaml_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}" if mark else ""
-            raise CaseError(f"{path}: not valid YAML{where}") from None
+        data = read_yaml_file(path, "sweep file")
         if not isinstance(data, dict):
             raise CaseError(f"{path}: a sweep file must be a mapping (base, vary, ...)")
     try:
