@@ -165,38 +165,12 @@ class WallRepulsion:
         self.walls = walls
         self.amplitude = float(Ca) * float(strength)
         self.d0 = float(range_)
-        self._last = (None, None, None)
-
-    def _query(self, points):
-        if self._last[0] is not points:
-            self._last = (points, *self.walls.query(points))
-        return self._last[1], self._last[2]
 
     def traction(self, points: np.ndarray) -> np.ndarray:
         """Traction ``(n, 3)`` at the nodes ``points (n, 3)``."""
-        d, n = self._query(points)
+        d, n = self.walls.query(points)
         s = np.clip(1.0 - d / self.d0, 0.0, None)
         return (self.amplitude * s * s)[:, None] * n
-
-    def limit_approach(self, points: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Remove the wall-ward normal velocity of nodes closer than ``d0/2`` (nodal only).
-
-        Not used by the coupled run any more: applied to the nodal velocity it
-        is undone by the projection on degree ``p`` (see :class:`ContactLimiter`,
-        which enforces the same rule on the projected velocity).  Kept for
-        nodal (non-spectral) uses and as the reference in the tests.
-
-        A contact constraint that ramps in linearly between ``d0`` and ``d0/2``:
-        the film between membrane and wall can thin but never close, which is
-        what the unresolved lubrication pressure does.  Tangential motion
-        (sliding along the obstacle) is untouched.
-        """
-        d, n = self._query(points)
-        w = np.clip((self.d0 - d) / (0.5 * self.d0), 0.0, 1.0)
-        if not np.any(w):
-            return u
-        un = np.einsum("ij,ij->i", u, n)
-        return u - (w * np.minimum(un, 0.0))[:, None] * n
 
 
 class ContactLimiter:

@@ -66,6 +66,9 @@ class BoundaryDistance:
         self.tree = cKDTree(centroids)
         self.k = min(int(k), len(tri))
         self.exact_within = float(exact_within)
+        # One-entry memo: within one velocity evaluation the repulsion and the
+        # contact limiter ask for the same nodes (as distinct arrays).
+        self._memo: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def _closest(self, P, idx):
         Q = closest_point_on_triangles(P[:, None, :], self.A[idx], self.B[idx], self.C[idx])
@@ -80,6 +83,8 @@ class BoundaryDistance:
         Units of the mesh (``a``).
         """
         P = np.atleast_2d(np.asarray(points, dtype=float))
+        if self._memo is not None and np.array_equal(self._memo[0], P):
+            return self._memo[1].copy(), self._memo[2].copy()
         _, idx = self.tree.query(P, k=self.k)
         d, Q = self._closest(P, idx.reshape(len(P), -1))
         near = np.flatnonzero(d < self.exact_within)
@@ -97,7 +102,9 @@ class BoundaryDistance:
             d[near] = dc[first]
             Q[near] = Qc[first]
         v = P - Q
-        return d, v / np.maximum(d, 1e-300)[:, None]
+        n = v / np.maximum(d, 1e-300)[:, None]
+        self._memo = (P.copy(), d, n)
+        return d.copy(), n.copy()
 
     def __call__(self, points: np.ndarray) -> float:
         """Smallest distance from the points to the boundary."""

@@ -205,7 +205,13 @@ def _push_against_plane(limit_in_coefficients: bool, t_end: float = 1.5, strengt
     sl = SingleLayer(p)
     ref = reference_shape("sphere", p, center=(0.0, 1.2, 0.0))
     rep = WallRepulsion(walls, Ca, strength=strength, range_=d0)
-    nodal = rep
+
+    def nodal_clamp(X, u):
+        """The former rule applied to the nodal velocity (undone by the projection)."""
+        d, n = walls.query(X)
+        w = np.clip((d0 - d) / (0.5 * d0), 0.0, 1.0)
+        un = np.einsum("ij,ij->i", u, n)
+        return u - (w * np.minimum(un, 0.0))[:, None] * n
 
     def velocity(surf, traction):
         f = traction.copy()
@@ -213,7 +219,7 @@ def _push_against_plane(limit_in_coefficients: bool, t_end: float = 1.5, strengt
         f = f + rep.traction(surf.points()).T.reshape(f.shape)
         u = sl.on_surface(surf, f).reshape(3, -1).T / Ca
         if not limit_in_coefficients:  # the former nodal clamp, projected afterwards
-            u = nodal.limit_approach(surf.points(), u)
+            u = nodal_clamp(surf.points(), u)
         return u.T.reshape(surf.grid.shape)
 
     mkw = dict(law="neo_hookean", Cb=0.0)

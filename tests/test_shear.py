@@ -206,20 +206,29 @@ def test_shear_small_deformation_Ca001():
     assert abs(r.taylor_D[-1] / (25 / 12 * 0.01) - 1) < 0.03, r.taylor_D[-1]
 
 
+@pytest.fixture(scope="module")
+def shear_Ca03():
+    return run_shear(0.3, p=12, t_end=10.0, sample_dt=0.1)
+
+
 @pytest.mark.slow
-def test_shear_Ca03():
-    """Ca = 0.3 (Ca_E = 0.1): steady D against 0.382.
+@pytest.mark.xfail(strict=True, reason="open: D = 0.3979, 4.2 % above the quoted 0.382")
+def test_shear_Ca03_against_reference(shear_Ca03):
+    """Ca = 0.3 (Ca_E = 0.1): steady D within 3 % of 0.382 (the issue's criterion).
 
     Measured: D = 0.39791 (p = 12), 0.39789 (p = 16) -- converged in p to 5e-5, in
     time (rtol 1e-5) and steady from t = 8 on; the shear-plane extent definition
-    (r_max - r_min)/(r_max + r_min) gives 0.3972.  That is 4.2 % above the quoted
-    reference, so the brief's 3 % target is NOT met here (it is met at Ca = 0.075
-    and in the small-deformation limit); the tolerance below (5 %) records the
-    open discrepancy instead of hiding it, and a regression bound pins our value.
+    gives 0.3972.  That is 4.2 % above the reference, so this fails today and is
+    marked as an expected failure; ``strict`` makes the suite report it as soon as
+    it passes, so the mark cannot outlive a fix.
     """
-    r = run_shear(0.3, p=12, t_end=10.0, sample_dt=0.1)
-    assert abs(r.steady_D / 0.382 - 1) < 0.05, r.steady_D
-    assert abs(r.steady_D - 0.3979) < 1e-3, r.steady_D
+    assert abs(shear_Ca03.steady_D / 0.382 - 1) < 0.03, shear_Ca03.steady_D
+
+
+@pytest.mark.slow
+def test_shear_Ca03_converged_value(shear_Ca03):
+    """Regression pin on our converged value (p = 12 vs p = 16 differ by 2e-5)."""
+    assert abs(shear_Ca03.steady_D - 0.3979) < 1e-3, shear_Ca03.steady_D
 
 
 @pytest.mark.slow
