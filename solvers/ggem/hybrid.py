@@ -44,7 +44,6 @@ from .walls import (
     Blend,
     ImagePlanes,
     WallImages,
-    image_force_density,
     local_image_velocity,
 )
 
@@ -190,24 +189,45 @@ class GGEMSolver:
                            np.vstack([pf.forces, pf.forces[lo], pf.forces[hi]]), planes)
 
     # ------------------------------------------------------------- the verbs
+    def split_forces(self, pf: PointForces) -> tuple[np.ndarray, np.ndarray]:
+        """``((1 − c) F, c F)``: the split part and the imaged part of each point force.
+
+        ``c`` is the source's imaged fraction (:meth:`ImagePlanes.fraction`); 0
+        without images.
+        """
+        if pf.planes is None:
+            return pf.forces, None
+        c = pf.planes.fraction(len(pf.points))[:, None]
+        return (1.0 - c) * pf.forces, c * pf.forces
+
     def short_range(self, pf: PointForces, points, include_self: bool = False,
                     cutoff: float | None = None, pair_weight=None,
                     image_pair_weight=None) -> np.ndarray:
-        """``Σ_j [G_l(x − y_j) + χ_j I_l(x; y_j)]·F_j`` at ``points`` (the short range).
+        """The short range of point forces at ``points``.
 
+        Without images: ``Σ_j G_l(x − y_j)·F_j``.  With them, a source with imaged
+        fraction ``c_j`` contributes ``(1 − c_j) G_l·F_j`` plus ``c_j`` times its
+        whole half-space (Blake) velocity, ``c_j S·F_j + Σ_k χ_k B_img,k·F_j`` (the
+        Oseen tensor and Blake's image about each wall patch it is near): near a
+        wall the short range is then the exact near-wall flow, vanishing on the
+        wall's tangent plane, and what the FE carries there is small and smooth.
         ``pair_weight`` / ``image_pair_weight`` (functions of the pair distance to
         ``y_j`` / to its mirror point) weight the pairs of a blended quadrature;
-        ``cutoff`` limits the sum (default: the solver's).
+        ``cutoff`` limits every sum (a blended fine level).
         """
         pf = self._with_images(pf)
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         pts = self._wrap(pts) if self.op is not None else pts
         rc = self.cutoff if cutoff is None else cutoff
-        u = local_velocity(pf.points, pf.forces, pts, self.alpha, rc, self.mu, include_self,
+        split, imaged = self.split_forces(pf)
+        u = local_velocity(pf.points, split, pts, self.alpha, rc, self.mu, include_self,
                            pair_weight=pair_weight)
-        if pf.planes is not None:
-            u += local_image_velocity(pf.points, pf.forces, pf.planes, pts, self.alpha, rc,
-                                      self.mu, pair_weight=image_pair_weight)
+        if imaged is not None:
+            far = np.inf if cutoff is None else cutoff
+            u += local_velocity(pf.points, imaged, pts, 0.0, far, self.mu, include_self,
+                                pair_weight=pair_weight)  # α = 0: the Oseen tensor
+            u += local_image_velocity(pf.points, pf.forces, pf.planes, pts, self.alpha, far,
+                                      self.mu, pair_weight=image_pair_weight, exact=True)
         return u
 
     def local(self, sources, forces, points, include_self: bool = False) -> np.ndarray:
@@ -270,16 +290,15 @@ class GGEMSolver:
         return dirichlet
 
     def body_force(self, pf, forces=None) -> np.ndarray:
-        """Load vector of the smoothed forces ``Σ_j F_j g(x − y_j)`` and their global images."""
+        """Load vector of the smoothed forces ``Σ_j (1 − c_j) F_j g(x − y_j)`` (``(n_u,)``).
+
+        The imaged fraction ``c_j`` needs none: its whole half-space field is in
+        the short range (:meth:`short_range`).
+        """
         if not isinstance(pf, PointForces):
             pf = self.point_forces(pf, forces)
         pf = self._with_images(pf)
-        load = self.assembler.assemble(pf.points, pf.forces)
-        if pf.planes is not None and pf.planes.active.size:
-            dens = image_force_density(pf.points, pf.forces, pf.planes, self.assembler.nodes,
-                                       self.alpha, self.cutoff, self.assembler.node_tree)
-            load += self.assembler.load_from_density(dens)
-        return load
+        return self.assembler.assemble(pf.points, self.split_forces(pf)[0])
 
     def solve(self, load, dirichlet):
         """FE solution of the global problem (:class:`capsort.solvers.stokes.StokesSolution`).
@@ -316,7 +335,8 @@ class GGEMSolver:
         t["local"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         if self.op is None:
-            ug = global_free_velocity(pf.points, pf.forces, points, self.alpha, self.mu)
+            ug = global_free_velocity(pf.points, self.split_forces(pf)[0], points, self.alpha,
+                                      self.mu)
             t["evaluate"] = time.perf_counter() - t0
             return GGEMParts(ul, ug, np.ones(len(points), dtype=bool), t)
         dirichlet = self.wall_data(pf, boundary_velocity=boundary_velocity)

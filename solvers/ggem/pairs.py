@@ -39,12 +39,14 @@ def _blend(d, radius, mode):
 
 @njit(cache=True)
 def image_velocity(out, points, ystar, forces, normal, height, alpha, cutoff, scale,
-                   blend_radius, blend_mode):
-    """Accumulate ``scale · 8πμ u`` of local images (all pairs within ``cutoff``) into ``out``.
+                   blend_radius, blend_mode, exact):
+    """Accumulate ``scale · 8πμ u`` of images (pairs within ``cutoff``) into ``out``.
 
-    ``forces[k]`` is the image's force times its weight; ``blend_mode`` 1/2 weights
-    each pair by the fine/coarse blend of its distance to the mirror point
-    (:func:`capsort.solvers.ggem.walls.blend_weight` with ``blend_radius``).
+    ``exact``: Blake's image system of the Oseen tensor (long-ranged); else the
+    image of the screened local kernel.  ``forces[k]`` is the image's force times
+    its weight; ``blend_mode`` 1/2 weights each pair by the fine/coarse blend of
+    its distance to the mirror point (:func:`capsort.solvers.ggem.walls.blend_weight`
+    with ``blend_radius``).
     """
     c = 2.0 * alpha / _SQRT_PI
     a2 = alpha * alpha
@@ -67,19 +69,23 @@ def image_velocity(out, points, ystar, forces, normal, height, alpha, cutoff, sc
             if w == 0.0:
                 continue
             inv = 1.0 / r
-            s = alpha * r
-            g = c * math.exp(-s * s)
-            E = math.erfc(s) * inv
-            E1 = -(g + E) * inv
-            E2 = 2.0 * a2 * g + 2.0 * (g + E) * inv * inv
-            g1 = -2.0 * a2 * r * g
-            g2 = (-2.0 * a2 + 4.0 * a2 * a2 * r2) * g
-            A, A1, A2 = E - g, E1 - g1, E2 - g2
-            P, P1, P2 = E + g, E1 + g1, E2 + g2
             i2 = inv * inv
-            B = P * i2
-            B1 = P1 * i2 - 2.0 * P * i2 * inv
-            B2 = P2 * i2 - 4.0 * P1 * i2 * inv + 6.0 * P * i2 * i2
+            if exact:
+                A, A1, A2 = inv, -i2, 2.0 * i2 * inv
+                B, B1, B2 = i2 * inv, -3.0 * i2 * i2, 12.0 * i2 * i2 * inv
+            else:
+                s = alpha * r
+                g = c * math.exp(-s * s)
+                E = math.erfc(s) * inv
+                E1 = -(g + E) * inv
+                E2 = 2.0 * a2 * g + 2.0 * (g + E) * inv * inv
+                g1 = -2.0 * a2 * r * g
+                g2 = (-2.0 * a2 + 4.0 * a2 * a2 * r2) * g
+                A, A1, A2 = E - g, E1 - g1, E2 - g2
+                P, P1, P2 = E + g, E1 + g1, E2 + g2
+                B = P * i2
+                B1 = P1 * i2 - 2.0 * P * i2 * inv
+                B2 = P2 * i2 - 4.0 * P1 * i2 * inv + 6.0 * P * i2 * i2
             rF = Rx * Fx + Ry * Fy + Rz * Fz
             rn = Rx * nx + Ry * ny + Rz * nz
             rD = rF - 2.0 * fn * rn

@@ -159,7 +159,9 @@ class SurfaceGGEM:
         near = self.sources(surf, traction, self.source_degree)
         smooth = (near if self.smooth_degree == self.source_degree
                   else self.sources(surf, traction, self.smooth_degree))
-        u_gf = global_free_velocity(smooth.points, smooth.forces, X, solver.alpha)
+        # the free-space global part of what the FE carries (the split fraction)
+        u_gf = global_free_velocity(smooth.points, solver.split_forces(smooth)[0], X,
+                                    solver.alpha)
         t2 = time.perf_counter()
         fine, u_img = None, 0.0
         if near.planes is not None:
@@ -186,7 +188,7 @@ class SurfaceGGEM:
         return SurfaceVelocity(u.T.reshape(surf.grid.shape), inside)
 
     def _images_at_nodes(self, near: PointForces, fine: PointForces | None, X) -> np.ndarray:
-        """The local images at the membrane nodes, blended to the fine grid near the walls."""
+        """The images at the membrane nodes, blended to the fine grid near the walls."""
         solver = self.solver
         if fine is None:
             return _image_only(solver, near, X)
@@ -201,14 +203,14 @@ class SurfaceGGEM:
 
 
 def _image_only(solver, pf: PointForces, points, cutoff=None, pair_weight=None):
-    """``Σ_j χ_j I_l(x; y_j)·F_j``: the images of the local kernel only (no ``G_l``)."""
+    """``Σ_j χ_j B_img(x; y_j)·F_j``: Blake's exact images only (no ``G_l``)."""
     if pf.planes is None:
         return np.zeros((len(points), 3))
     pf = solver._with_images(pf)
     points = solver._wrap(np.atleast_2d(points)) if solver.op is not None else points
     return local_image_velocity(pf.points, pf.forces, pf.planes, points, solver.alpha,
-                                solver.cutoff if cutoff is None else cutoff, solver.mu,
-                                pair_weight=pair_weight)
+                                np.inf if cutoff is None else cutoff, solver.mu,
+                                pair_weight=pair_weight, exact=True)
 
 
 _PARENTS: dict[tuple[int, int], np.ndarray] = {}

@@ -98,6 +98,16 @@ class ImagePlanes:
         """The mirror points ``y* = y − 2h n`` of the images, ``(m, 3)``."""
         return np.asarray(sources)[self.source] - 2.0 * self.height[:, None] * self.normal
 
+    def fraction(self, n_sources: int) -> np.ndarray:
+        """Per source: the largest weight of its images, ``c`` (0 without one).
+
+        The imaged fraction of a source: its short range carries ``c`` times its
+        full (Oseen) velocity with the images, the split the rest.
+        """
+        out = np.zeros(n_sources)
+        np.maximum.at(out, self.source, self.weight)
+        return out
+
     def min_height(self, n_sources: int) -> np.ndarray:
         """Per source: the smallest height of its images (inf without one)."""
         out = np.full(n_sources, np.inf)
@@ -269,7 +279,7 @@ def blake_image_velocity(sources, forces, planes: ImagePlanes, points, mu: float
 
 def local_image_velocity(sources, forces, planes: ImagePlanes, points, alpha: float,
                          cutoff: float, mu: float = 1.0, pair_weight=None,
-                         compiled: bool = True) -> np.ndarray:
+                         compiled: bool = True, exact: bool = False) -> np.ndarray:
     """``Σ_images χ_k I_l(x_i; y_k)·F_k`` over the images within ``cutoff`` of their mirror.
 
     Parameters
@@ -287,6 +297,9 @@ def local_image_velocity(sources, forces, planes: ImagePlanes, points, alpha: fl
         from the target to the mirror point (a partition of unity).
     compiled : bool
         The compiled pair loop (:mod:`.pairs`); False: the numpy reference.
+    exact : bool
+        Blake's exact image system (the Oseen singularities, long-ranged: use an
+        infinite ``cutoff``) instead of the screened local one.
     """
     points = np.atleast_2d(np.asarray(points, dtype=float))
     out = np.zeros((len(points), 3))
@@ -300,8 +313,8 @@ def local_image_velocity(sources, forces, planes: ImagePlanes, points, alpha: fl
         mode, radius = (0, 1.0) if pair_weight is None else (pair_weight.mode,
                                                                pair_weight.radius)
         image_velocity(out, *contiguous(points, ystar, F, planes.normal, planes.height),
-                       float(alpha), float(cutoff), 1.0 / (8.0 * np.pi * mu), float(radius),
-                       mode)
+                       float(alpha), float(min(cutoff, 1e300)), 1.0 / (8.0 * np.pi * mu),
+                       float(radius), mode, bool(exact))
         return out
     coo = cKDTree(points).sparse_distance_matrix(cKDTree(ystar), cutoff,
                                                  output_type="coo_matrix")
@@ -313,7 +326,7 @@ def local_image_velocity(sources, forces, planes: ImagePlanes, points, alpha: fl
         w = w * pair_weight(coo.data)
     F = np.asarray(forces)[planes.source[k]] * w[:, None]
     rows = _image_rows(points[i] - ystar[k], F, planes.normal[k], planes.height[k],
-                       _local_radial, alpha)
+                       _oseen_radial if exact else _local_radial, alpha)
     for c in range(3):
         out[:, c] = np.bincount(i, weights=rows[:, c], minlength=len(points))
     return out / (8.0 * np.pi * mu)
