@@ -19,8 +19,9 @@ the number overstates the damage close to it).  Treatments:
     the GGEM split as in Hernández-Ortiz et al. (2007): the FE must cancel the
     local velocity on the wall;
 ``images``
-    Blake images of the local kernel about the wall for sources within ``3h`` of
-    it, in full up to ``2h`` (:mod:`capsort.solvers.ggem.walls`);
+    for sources within ``3h`` of the wall (in full up to ``2h``), their whole
+    half-space (Blake) velocity in the short range, the FE carrying only the
+    split fraction of the rest (:meth:`capsort.solvers.ggem.GGEMSolver.short_range`);
 ``refined``
     the plain split on a mesh refined to ``d/2`` on the wall under the source
     (a ball of radius ``4 d`` around the foot point; ``α`` unchanged): the
@@ -110,10 +111,12 @@ def main(argv=None):
              "Command: `OMP_NUM_THREADS=1 python benchmarks/bench_near_wall.py`; "
              f"mesh h = {h:.3f} (measured), α = {alpha:.3f}, cut-off 3/α, "
              f"{op.n_u + op.n_p} FE unknowns.  rms relative error against Blake (%), "
-             "force parallel / normal to the wall; time per call (s).", "",
+             "force parallel / normal to the wall; time per call (s); the refined mesh's "
+             "operator set-up (it would recur whenever the capsule moves).", "",
              "| d | plain ∥ | plain ⊥ | images ∥ | images ⊥ | refined ∥ | refined ⊥ "
-             "| refined unknowns | s/call plain | s/call images | s/call refined |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| refined unknowns | refined setup s | s/call plain | s/call images "
+             "| s/call refined |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         ref = r.get("refined", {})
 
@@ -123,7 +126,8 @@ def main(argv=None):
             f"| {r['d']:g} | {pct(r['plain']['parallel'])} | {pct(r['plain']['normal'])} "
             f"| {pct(r['images']['parallel'])} | {pct(r['images']['normal'])} "
             f"| {pct(ref.get('parallel'))} | {pct(ref.get('normal'))} "
-            f"| {r.get('refined_unknowns', '–')} | {r['plain']['time_normal']:.2f} "
+            f"| {r.get('refined_unknowns', '–')} | {r.get('refined_setup_s', float('nan')):.0f} "
+            f"| {r['plain']['time_normal']:.2f} "
             f"| {r['images']['time_normal']:.2f} "
             f"| {ref.get('time_normal', float('nan')):.2f} |")
     a.out.mkdir(parents=True, exist_ok=True)

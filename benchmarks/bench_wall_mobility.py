@@ -23,8 +23,8 @@ Goldman, Cox & Brenner (1967) / O'Neill (1964) torque-free parallel, both from
 The capsule must be stiff enough for its lubrication film not to deform:
 the normal approach at δ = 0.1 and p = 12 came out 61 % too fast at
 Ca = 0.005, 8 % at Ca = 0.001 and 1.2 % at Ca = 2e-4 (elastohydrodynamic
-flattening, ``∝ Ca``), so the normal rows run at ``Ca = 2e-3 δ`` (2e-4 at
-δ = 0.1) and the parallel ones, insensitive to it, at 1e-3.  The box walls
+flattening, ``∝ Ca``), so the normal rows run at ``Ca = min(1e-3, 2e-3 δ)`` (2e-4
+at δ = 0.1) and the parallel ones, insensitive to it, at 1e-3.  The box walls
 are 200 radii away: by the method of reflections each changes the
 resistance by ~(9/16 to 9/8)·a/L, 0.3–0.6 % in all (in a first box of
 40 × 40 × 24 a capsule driven at its centre moved 13 % slower than in free

@@ -1,44 +1,15 @@
 """Exact distance from points to a mesh's boundary triangles (e.g. the no-slip walls).
 
-A first estimate comes from the triangles with the nearest centroids (KD-tree);
-points closer than ``exact_within`` are then refined exactly by a compiled loop
-(numba) over every triangle whose bounding sphere reaches within the estimate
-(the closest point on a triangle by Ericson's region tests, *Real-Time
-Collision Detection* §5.1.5).
+A compiled loop (numba) tries the triangles with the nearest centroids first
+(KD-tree), then every triangle whose bounding sphere reaches within that
+estimate, so every distance is exact (the closest point on a triangle by
+Ericson's region tests, *Real-Time Collision Detection* §5.1.5).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
-
-
-def _closest_on_segments(P, A, B):
-    """Closest points on segments AB to points P (all (..., 3))."""
-    AB = B - A
-    t = np.einsum("...i,...i->...", P - A, AB) / np.maximum(np.einsum("...i,...i->...", AB, AB),
-                                                           1e-300)
-    return A + np.clip(t, 0.0, 1.0)[..., None] * AB
-
-
-def closest_point_on_triangles(P, A, B, C):
-    """Closest point of each triangle (A, B, C) to P; arrays broadcast over (..., 3)."""
-    n = np.cross(B - A, C - A)
-    nn = np.maximum(np.einsum("...i,...i->...", n, n), 1e-300)
-    d = np.einsum("...i,...i->...", P - A, n) / nn
-    Q = P - d[..., None] * n  # projection on the plane
-    # Barycentric signs: Q inside iff it is on the inner side of all three edges.
-    inside = np.ones(Q.shape[:-1], dtype=bool)
-    for U, V in ((A, B), (B, C), (C, A)):
-        inside &= np.einsum("...i,...i->...", np.cross(V - U, Q - U), n) >= 0
-    best = Q.copy()
-    if not np.all(inside):
-        cands = np.stack([_closest_on_segments(P, A, B), _closest_on_segments(P, B, C),
-                          _closest_on_segments(P, C, A)], axis=-2)
-        dist = np.linalg.norm(cands - P[..., None, :], axis=-1)
-        edge = np.take_along_axis(cands, np.argmin(dist, axis=-1)[..., None, None], axis=-2)
-        best = np.where(inside[..., None], Q, edge[..., 0, :])
-    return best
 
 
 class BoundaryDistance:
@@ -52,18 +23,22 @@ class BoundaryDistance:
     triangles : (n, 3) int array, optional
         Use these triangles instead of the group's (e.g. one of :func:`smooth_patches`).
     k : int
-        Candidate triangles per point for the first estimate (nearest centroids).
-    exact_within : float
-        Points whose estimate is below this (units ``a``) get the exact distance:
-        every triangle with its centroid within ``estimate + R`` (``R`` the largest
-        centroid-to-vertex distance) is checked, which must contain the closest
-        one.  Farther points keep the estimate, an upper bound.
+        Candidate triangles per point tried first (nearest centroids).
+
+    Attributes
+    ----------
+    fluid_normal : (n, 3) array
+        Unit normal of each triangle pointing into the fluid (the mesh orders
+        boundary triangles with outward right-hand normals,
+        :class:`capsort.geometry.mesh.DomainMesh`), for :meth:`signed_query`.
     """
 
-    def __init__(self, mesh, group: str = "wall", k: int = 8, exact_within: float = 0.5,
-                 triangles=None):
+    def __init__(self, mesh, group: str = "wall", k: int = 4, triangles=None):
         tri = mesh.boundaries[group] if triangles is None else np.asarray(triangles)
         self.A, self.B, self.C = (mesh.points[tri[:, i]] for i in range(3))
+        # the mesh orders boundary triangles with outward right-hand normals
+        n = np.cross(self.B - self.A, self.C - self.A)
+        self.fluid_normal = -n / np.linalg.norm(n, axis=1)[:, None]
         self.lower = np.minimum(np.minimum(self.A, self.B), self.C).min(axis=0)
         self.upper = np.maximum(np.maximum(self.A, self.B), self.C).max(axis=0)
         centroids = (self.A + self.B + self.C) / 3
@@ -74,17 +49,9 @@ class BoundaryDistance:
         self._centroid, self._radius = np.ascontiguousarray(centroids), radius
         self.tree = cKDTree(centroids)
         self.k = min(int(k), len(tri))
-        self.exact_within = float(exact_within)
         # One-entry memo: within one velocity evaluation the repulsion and the
         # contact limiter ask for the same nodes (as distinct arrays).
         self._memo: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-
-    def _closest(self, P, idx):
-        Q = closest_point_on_triangles(P[:, None, :], self.A[idx], self.B[idx], self.C[idx])
-        dist = np.linalg.norm(Q - P[:, None, :], axis=-1)
-        j = np.argmin(dist, axis=1)
-        rows = np.arange(len(P))
-        return dist[rows, j], Q[rows, j]
 
     def query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances ``(n,)`` and unit vectors ``(n, 3)`` from the closest wall point.
@@ -94,21 +61,35 @@ class BoundaryDistance:
         P = np.atleast_2d(np.asarray(points, dtype=float))
         if self._memo is not None and np.array_equal(self._memo[0], P):
             return self._memo[1].copy(), self._memo[2].copy()
-        _, idx = self.tree.query(P, k=self.k)
-        d, Q = self._closest(P, idx.reshape(len(P), -1))
-        near = np.flatnonzero(d < self.exact_within)
-        if near.size:
-            # numba (and the yaml its configuration needs) loads on the first exact query
-            from .compiled import refine_closest
-
-            dn, Qn = d[near].copy(), np.ascontiguousarray(Q[near])
-            refine_closest(np.ascontiguousarray(P[near]), self.A, self.B, self.C, self._centroid,
-                    self._radius, dn, Qn)
-            d[near], Q[near] = dn, Qn
+        d, Q, _ = self._closest(P)
         v = P - Q
         n = v / np.maximum(d, 1e-300)[:, None]
         self._memo = (P.copy(), d, n)
         return d.copy(), n.copy()
+
+    def signed_query(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance ``(n,)`` to the nearest triangle: > 0 on the fluid side.
+
+        The side is that of the nearest triangle's plane, which is exact where the
+        closest point is inside a triangle and a fair guess at an edge.
+        """
+        P = np.atleast_2d(np.asarray(points, dtype=float))
+        d, Q, tri = self._closest(P)
+        side = np.einsum("ij,ij->i", P - Q, self.fluid_normal[tri])
+        return np.where(side < 0.0, -d, d)
+
+    def _closest(self, P):
+        """Distance, closest point and nearest triangle of each point."""
+        if len(P) == 0:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+        _, idx = self.tree.query(P, k=self.k)
+        # numba (and the yaml its configuration needs) loads on the first query
+        from .compiled import closest_points
+
+        d, Q, tri = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.int64)
+        closest_points(np.ascontiguousarray(P), self.A, self.B, self.C, self._centroid,
+                       self._radius, np.ascontiguousarray(idx.reshape(len(P), -1)), d, Q, tri)
+        return d, Q, tri
 
     def __call__(self, points: np.ndarray) -> float:
         """Smallest distance from the points to the boundary."""

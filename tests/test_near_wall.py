@@ -1,12 +1,11 @@
-"""The near-wall part of the GGEM split: Blake images of the local kernel (DESIGN §9).
+"""The near-wall part of the GGEM split: Blake images about the walls (DESIGN §9).
 
 Exact references: Blake's solution for a Stokeslet above a no-slip plane (the
 image system written with the Oseen tensor must reproduce
-``capsort.solvers.ggem.blake_velocity`` to round-off); the free-space flow of
-the global images' body force must be the global image field (Stokes' law by
-quadrature); and the hybrid solver with images against Blake for a point force
-at heights 0.02–1.5 above a wall, where the plain split fails (DESIGN §9 table:
-3 % at d = 0.4, 38 % at 0.1, beyond 100 % at 0.05).
+``capsort.solvers.ggem.blake_velocity`` to round-off); and the hybrid solver
+with images against Blake for a point force at heights 0.02–1.5 above a wall,
+where the plain split fails (DESIGN §9 table: 3 % at d = 0.4, 38 % at 0.1,
+beyond 100 % at 0.05).
 """
 
 from __future__ import annotations
@@ -22,10 +21,8 @@ from capsort.solvers.ggem.walls import (
     ImagePlanes,
     WallImages,
     blake_image_velocity,
-    image_force_density,
     image_weight,
     local_image_velocity,
-    modified_gaussian_derivatives,
 )
 from capsort.solvers.stokes import StokesOperator
 
@@ -59,25 +56,6 @@ def test_image_system_is_blakes_solution(normal):
     assert np.abs(u_wall).max() < 1e-14
 
 
-def test_global_image_body_force_drives_the_global_image():
-    """The body force of the global images, f_img, drives I_g = B_img − I_l in free space:
-    the Oseen integral of f_img over a grid (spacing 0.05, α = 2) reproduces I_g at three
-    points 1–2.5 away to the quadrature error (measured 5.6e-6 relative); a wrong sign or
-    a missing term in f_img gives O(1)."""
-    alpha = 2.0
-    y, F = np.array([[0.1, -0.2, 0.3]]), np.array([[0.3, -0.5, 0.8]])
-    planes = plane(0.3)
-    ystar = planes.mirrors(y)[0]
-    ax = np.linspace(-2.2, 2.2, 90)
-    Z = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3) + ystar
-    f = image_force_density(y, F, planes, Z, alpha, cutoff=2.2)
-    pts = np.array([[2.5, 0.3, 1.0], [0.0, 0.0, 2.0], [-1.5, 2.0, 0.5]])
-    I_g = blake_image_velocity(y, F, planes, pts) - local_image_velocity(
-        y, F, planes, pts, alpha, cutoff=20.0)
-    u = oseen_velocity(Z, f * (ax[1] - ax[0]) ** 3, pts)
-    assert np.abs(u - I_g).max() < 5e-5 * np.abs(I_g).max()
-
-
 def test_short_range_with_images_is_smooth_on_the_wall():
     """On the plane, G_l + I_l = −(G_g + I_g): bounded by the smooth global part's size
     (α/(2π^{3/2}) |F| ~ 0.1 |F| at α = 1) however close the source (d = 0.01), while G_l
@@ -91,14 +69,7 @@ def test_short_range_with_images_is_smooth_on_the_wall():
     assert np.abs(us).max() < 0.15
 
 
-def test_modified_gaussian_derivatives_and_weights():
-    r = np.linspace(0.05, 4.0, 50)
-    eps = 1e-5
-    g, g1r, lap = modified_gaussian_derivatives(r, 1.3)
-    gp, gm = (modified_gaussian_derivatives(r + s, 1.3)[0] for s in (eps, -eps))
-    np.testing.assert_allclose((gp - gm) / (2 * eps) / r, g1r, rtol=1e-7, atol=1e-12)
-    np.testing.assert_allclose((gp - 2 * g + gm) / eps**2 + (gp - gm) / eps / r, lap,
-                               rtol=1e-4, atol=1e-8)
+def test_image_weights():
     w = image_weight(np.array([0.0, 0.5, 0.75, 1.0, 2.0]), 0.5, 1.0)
     np.testing.assert_allclose(w, [1.0, 1.0, 0.5, 0.0, 0.0], atol=1e-15)
 
@@ -142,3 +113,43 @@ def test_images_keep_the_split_accurate_down_to_a_fiftieth_of_a_radius(wall_box,
         assert blake_error(imaged, d, F) < 0.025, (d, F)
     if d <= 0.1:
         assert blake_error(plain, d, [0.0, 0.0, 1.0]) > 0.3
+
+
+@pytest.fixture(scope="module")
+def step_mesh():
+    """An L-shaped closed container, [0, 4]² × [0, 2] less the block [0, 2] × [2, 4] × [0, 2]:
+    a re-entrant (270°) edge along x = y = 2."""
+    from capsort.geometry.user_mesh import gmsh_session, model_to_domain_mesh, set_mesh_size_options
+
+    with gmsh_session("step") as gmsh:
+        occ = gmsh.model.occ
+        out, _ = occ.cut([(3, occ.addBox(0, 0, 0, 4, 4, 2))], [(3, occ.addBox(0, 2, 0, 2, 2, 2))])
+        occ.synchronize()
+        gmsh.model.addPhysicalGroup(2, [t for _, t in gmsh.model.getEntities(2)], name="wall")
+        gmsh.model.addPhysicalGroup(3, [t for _, t in out], name="fluid")
+        set_mesh_size_options(gmsh, 0.5, 0.5)
+        gmsh.model.mesh.generate(3)
+        return model_to_domain_mesh(gmsh, params={"builder": "step"}, source="step",
+                                    required=())
+
+
+def test_no_image_keeps_its_mirror_point_in_the_fluid(step_mesh):
+    """Round a re-entrant edge a source by one face is nearest to the other face's edge;
+    that patch's image about the edge line puts its mirror point in the fluid (the source
+    (1, 1.5, 1): mirror (3, 2.5, 1)), a singularity beside the walls that once made the
+    device's wall data ten times too large near its diffuser corner.  Every image kept
+    must have its mirror at least a quarter of its height inside the solid, and the
+    source keeps its image about the face it is by."""
+    patches = [BoundaryDistance(step_mesh, "wall", triangles=t)
+               for t in smooth_patches(step_mesh)]
+    images = WallImages(patches, h_max=1.5)
+    y = np.array([[1.0, 1.5, 1.0], [1.5, 1.0, 0.8], [0.5, 1.8, 1.2], [1.9, 0.5, 1.0]])
+    planes = images.planes(y)
+    mirrors = planes.mirrors(y)
+    depth = -images.walls.signed_query(mirrors)
+    assert np.all(depth >= 0.25 * planes.height - 1e-9), (depth, planes.height)
+    by_face = (planes.source == 0) & (np.abs(planes.normal[:, 1] + 1.0) < 1e-9)
+    assert np.isclose(planes.weight[by_face].sum(), 1.0), planes.weight[planes.source == 0]
+    # and the signed distance itself: the fluid side of the faces is positive
+    s = images.walls.signed_query(np.array([[1.0, 1.0, 1.0], [1.0, 3.0, 1.0], [3.0, 3.0, -0.5]]))
+    np.testing.assert_allclose(s, [1.0, -1.0, -0.5], atol=1e-12)

@@ -1,16 +1,14 @@
-"""Compiled pair loops of the near-wall kernels (numba): images of the local kernel.
+"""Compiled pair loops of the GGEM short range (numba): the local kernel and images.
 
-The near-wall part of the split evaluates, for every (target, image) pair
-within the cut-off, Blake's image system of the screened local kernel
-(:mod:`capsort.solvers.ggem.walls`), and for every (P2 node, image) pair the
-body force of the global image.  In numpy each pair costs some fifty temporary
-arrays plus the KD-tree pair list (~1 µs a pair measured on this machine);
-these loops test every pair's distance and do the arithmetic in registers
-(a few ns per pair tested): the number of images times targets is at most a
-few million here.  The formulas are those of
-:func:`capsort.solvers.ggem.walls._image_rows` and
-:func:`~capsort.solvers.ggem.walls.image_force_density`, which stay the
-readable reference: the tests compare both.
+For every (target, source) pair within the cut-off: the screened local kernel
+``G_l`` (or the Oseen tensor, ``α = 0``), and for every (target, image) pair
+Blake's image system about a wall's tangent plane, exact or of the screened
+kernel (:mod:`capsort.solvers.ggem.walls`).  In numpy each pair costs some
+fifty temporary arrays plus the KD-tree pair list (~1 µs a pair measured on
+this machine); these loops test every pair's distance and do the arithmetic
+in registers (a few ns per pair tested).  The formulas are those of
+:func:`capsort.solvers.ggem.walls._image_rows`, which stays the readable
+reference: the tests compare both.
 
 Compiled on first use and cached on disk (``cache=True``).
 """
@@ -22,12 +20,12 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["image_velocity", "image_density", "local_velocity_all", "contiguous"]
+__all__ = ["image_velocity", "local_velocity_all", "contiguous"]
 
 _SQRT_PI = math.sqrt(math.pi)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _blend(d, radius, mode):
     """1, the fine weight ``w`` (mode 1) or the coarse one ``1 − w`` (mode 2) of a pair."""
     if mode == 0:
@@ -37,7 +35,7 @@ def _blend(d, radius, mode):
     return w if mode == 1 else 1.0 - w
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def image_velocity(out, points, ystar, forces, normal, height, alpha, cutoff, scale,
                    blend_radius, blend_mode, exact):
     """Accumulate ``scale · 8πμ u`` of images (pairs within ``cutoff``) into ``out``.
@@ -100,47 +98,12 @@ def image_velocity(out, points, ystar, forces, normal, height, alpha, cutoff, sc
             out[ii, 2] += f * (c_F * Fz + c_R * Rz + c_n * nz)
 
 
-@njit(cache=True)
-def image_density(out, points, ystar, forces, normal, height, alpha, cutoff):
-    """Accumulate the global images' body force at ``points`` into ``out`` (pairs within
-    ``cutoff`` of the mirror points).
-
-    ``f_img = −F g(R) + h² (DF) ∇²g(R) − 2h n [(DF)·R] g'(R)/R`` (see
-    :func:`capsort.solvers.ggem.walls.image_force_density`); ``forces[k]``
-    carries the image weight.
-    """
-    a2 = alpha * alpha
-    k0 = alpha**3 / math.pi**1.5
-    rc2 = cutoff * cutoff
-    for kk in range(ystar.shape[0]):
-        Fx, Fy, Fz = forces[kk, 0], forces[kk, 1], forces[kk, 2]
-        nx, ny, nz = normal[kk, 0], normal[kk, 1], normal[kk, 2]
-        h = height[kk]
-        fn = Fx * nx + Fy * ny + Fz * nz
-        for ii in range(points.shape[0]):
-            Rx = points[ii, 0] - ystar[kk, 0]
-            Ry = points[ii, 1] - ystar[kk, 1]
-            Rz = points[ii, 2] - ystar[kk, 2]
-            r2 = Rx * Rx + Ry * Ry + Rz * Rz
-            if r2 > rc2:
-                continue
-            s2 = a2 * r2
-            e = k0 * math.exp(-s2)
-            g = e * (2.5 - s2)
-            g1r = -2.0 * a2 * e * (3.5 - s2)
-            lap = -2.0 * a2 * e * (10.5 - 12.0 * s2 + 2.0 * s2 * s2)
-            rD = (Rx * Fx + Ry * Fy + Rz * Fz) - 2.0 * fn * (Rx * nx + Ry * ny + Rz * nz)
-            c_F = h * h * lap - g
-            c_n = -2.0 * fn * h * h * lap - 2.0 * h * rD * g1r
-            out[ii, 0] += c_F * Fx + c_n * nx
-            out[ii, 1] += c_F * Fy + c_n * ny
-            out[ii, 2] += c_F * Fz + c_n * nz
-
-
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def local_velocity_all(out, points, sources, forces, alpha, cutoff, scale, blend_radius,
                        blend_mode, self_tol):
     """Accumulate ``scale · Σ_j G_l(x_i − y_j)·F_j`` (pairs within ``cutoff``) into ``out``.
+
+    ``alpha = 0`` gives the unscreened Oseen tensor.
 
     Pairs closer than ``self_tol`` (a target on a source) are skipped; ``blend_mode``
     as in :func:`image_velocity`, with the pair distance ``|x_i − y_j|``.
@@ -161,10 +124,13 @@ def local_velocity_all(out, points, sources, forces, alpha, cutoff, scale, blend
             w = _blend(d, blend_radius, blend_mode)
             if w == 0.0:
                 continue
-            s = alpha * d
             inv = 1.0 / d
-            e = math.erfc(s) * inv
-            gs = c * math.exp(-s * s)
+            if alpha == 0.0:  # the Oseen tensor: no screening to evaluate
+                e, gs = inv, 0.0
+            else:
+                s = alpha * d
+                e = math.erfc(s) * inv
+                gs = c * math.exp(-s * s)
             a = (e - gs) * scale * w
             b = (e + gs) * inv * inv * scale * w * (rx * Fx + ry * Fy + rz * Fz)
             out[i, 0] += a * Fx + b * rx

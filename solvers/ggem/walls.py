@@ -1,4 +1,4 @@
-"""The near-wall part of the GGEM split: Blake images of the local kernel (DESIGN §9).
+"""The near-wall part of the GGEM split: Blake images about the walls (DESIGN §9).
 
 Why: the plain split asks the FE to cancel the local velocity ``u_l`` on the
 walls, but a force at height ``d`` above a wall makes ``u_l`` vary there on the
@@ -13,28 +13,32 @@ reflection ``D = I − 2 n n``::
     8πμ u_img = − S(R)·F + h² ∇²S(R)·(DF) − 2h [(DF)·∇] S(R)·n
 
 (a Stokeslet, a source dipole ``∇²S/2`` and a Stokes doublet), and ``S + u_img``
-vanishes on the plane.  Splitting each image singularity like the Stokeslet
-itself, ``S = G_l + G_g``, gives
+vanishes on the plane.
 
-* the *local image* ``I_l`` (the same expression with ``G_l``): short-ranged
-  (``~ e^{−α²R²}`` around ``y*``), and ``G_l + I_l = −(G_g + I_g)`` on the plane,
-  smooth on the scale ``1/α``: the FE can represent that wall data;
-* the *global image* ``I_g`` (with ``G_g``): smooth, a Stokes flow driven by the
-  body force ``f_img = −F g(R) + h² (DF) ∇²g(R) − 2h n (DF)·∇g(R)`` (``g`` the
-  modified Gaussian), which goes into the FE body force where it reaches the fluid.
-
-The image system of ``S`` has no forcing in the fluid (its singularities sit in
-the wall), so adding ``χ (I_l + I_g)`` for any weight ``χ`` changes the total
-velocity by nothing but discretisation error: the split stays exact.  capsort
-adds it for sources closer to a wall than a few element sizes, with a smooth
-weight ``χ(h)`` (1 below ``h_full``, 0 beyond ``h_max``), about the tangent plane
-at each source's nearest wall point (for a source nearest to an edge, the plane
-normal to the line from the edge: the mirror point is then inside the solid for
-convex edges).  On curved walls the remainder left to the FE is smooth on the
-wall's curvature radius.  The mirror point must lie in the solid: true for
-walls thicker than ``h_max`` (every built-in geometry); a user mesh with a
-thinner wall can pass ``inside`` (a point-location test, expensive for the
-many points outside the mesh) to drop the images whose mirror is in the fluid.
+capsort gives a source near a wall its whole half-space flow in the short range
+(:meth:`capsort.solvers.ggem.GGEMSolver.short_range`): with an imaged fraction
+``c`` (the largest of its image weights ``χ(h)``, a smooth weight, 1 below
+``h_full`` and 0 beyond ``h_max``), the source contributes
+``(1 − c) G_l·F`` plus ``c S·F + Σ_k χ_k u_img,k`` (the Oseen tensor and
+Blake's exact image about the tangent plane at its nearest point of each
+smooth wall patch ``k`` within ``h_max``), and only ``(1 − c) F`` is smoothed
+into the FE body force.  The FE then carries the remainder on the walls:
+on the plane itself nothing, on a curved wall a field smooth on the wall's
+curvature radius, and on the other walls the smooth far field.  A first
+version split the images like the Stokeslet (the screened image ``I_l`` in the
+short range and the body force of the global image ``I_g`` in the FE); its
+velocity was as accurate on a plane but its FE part was not solenoidal enough
+near the walls (a capsule in the device lost 8 % of its volume by t = 8.5),
+and it is gone.  The image system of ``S`` has no forcing in the fluid (its
+singularities sit in the wall), so any weight ``χ`` changes the total
+velocity by nothing but discretisation error: the split stays exact.  For a
+source nearest to an edge, the plane is normal to the line from the edge,
+and images of one source about near-parallel planes of two patches are
+merged.  The mirror point must lie in the solid: an image whose mirror point
+is less than ``3/4`` of its height inside the solid (round a re-entrant edge,
+or behind a wall thinner than ``h_max``) is faded out smoothly, and gone where
+the mirror is less than ``1/4`` deep (the side from the nearest wall
+triangle's fluid normal).
 
 Kernels are written for ``G = A(r) I + B(r) r r`` (``r`` the vector from the
 singular point, the radial functions and their derivatives in closed form), so
@@ -51,8 +55,7 @@ from scipy.spatial import cKDTree
 from scipy.special import erfc
 
 __all__ = ["ImagePlanes", "WallImages", "image_planes", "image_weight", "blend_weight",
-           "blake_image_velocity", "local_image_velocity", "image_force_density",
-           "modified_gaussian_derivatives"]
+           "blake_image_velocity", "local_image_velocity"]
 
 SQRT_PI = np.sqrt(np.pi)
 
@@ -151,7 +154,7 @@ def image_weight(height: np.ndarray, h_full: float, h_max: float) -> np.ndarray:
 
 
 def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
-                 inside=None, merge_deg: tuple[float, float] = (20.0, 60.0)) -> ImagePlanes:
+                 merge_deg: tuple[float, float] = (20.0, 60.0)) -> ImagePlanes:
     """Images of the sources about every wall patch within ``h_max``.
 
     Parameters
@@ -162,9 +165,6 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
     sources : (n, 3) array
     h_full, h_max : float
         See :func:`image_weight` (``a``).
-    inside : callable ``points -> bool array``, optional
-        Whether points are in the fluid: an image whose mirror point is in the
-        fluid (a thin wall) is dropped.
     merge_deg : (float, float)
         Two images of one source whose plane normals are within ``merge_deg[0]``
         degrees are one image seen from two patches (a source beyond a convex
@@ -196,19 +196,23 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
     c0, c1 = np.cos(np.radians(merge_deg[0])), np.cos(np.radians(merge_deg[1]))
     starts = np.r_[0, np.flatnonzero(np.diff(src)) + 1]
     counts = np.diff(np.r_[starts, len(src)])
-    for k in np.flatnonzero(counts > 1):
-        a, b = starts[k], starts[k] + counts[k]
-        for i in range(a + 1, b):
-            cos = nrm[a:i] @ nrm[i]
-            t = np.clip((cos - c1) / (c0 - c1), 0.0, 1.0)  # 1: same plane
-            w[i] *= np.prod(1.0 - t * t * (3.0 - 2.0 * t))
+    rank = np.arange(len(src)) - np.repeat(starts, counts)  # 0 for a source's nearest image
+    # image i against every nearer image j = i - lag of its source, all sources at once
+    for lag in range(1, int(counts.max())):
+        i = np.flatnonzero(rank >= lag)
+        cos = np.einsum("ij,ij->i", nrm[i - lag], nrm[i])
+        t = np.clip((cos - c1) / (c0 - c1), 0.0, 1.0)  # 1: same plane
+        w[i] *= 1.0 - t * t * (3.0 - 2.0 * t)
+    # An image about a patch's edge can put its mirror point in the fluid (a source
+    # by the straight wall before a diffuser, seen from the diffuser's patch): such a
+    # singularity near a wall would wreck the wall data.  Fade images whose mirror
+    # lies less than a quarter of their height inside the solid (all of them at 3/4).
+    depth = -_NearestOf(patches).signed_query(sources[src] - 2.0 * h[:, None] * nrm)
+    s = np.clip((depth / h - 0.25) / 0.5, 0.0, 1.0)
+    w *= s * s * (3.0 - 2.0 * s)
     planes = ImagePlanes(src, h, nrm, w)
     keep = np.flatnonzero(w > 0)
-    planes = planes.subset(keep)
-    if inside is not None and len(planes):
-        bad = inside(planes.mirrors(sources))
-        planes = planes.subset(np.flatnonzero(~bad))
-    return planes
+    return planes.subset(keep)
 
 
 # ---------------------------------------------------------------- radial kernels
@@ -332,57 +336,6 @@ def local_image_velocity(sources, forces, planes: ImagePlanes, points, alpha: fl
     return out / (8.0 * np.pi * mu)
 
 
-def modified_gaussian_derivatives(r, alpha: float):
-    """``g(r)``, ``g'(r)/r`` and ``∇²g`` of the modified Gaussian (units ``1/a³``, ``1/a⁵``).
-
-    ``g = (α³/π^{3/2}) e^{−s²}(5/2 − s²)``, ``s = αr``;
-    ``g'/r = −2α² (α³/π^{3/2}) e^{−s²}(7/2 − s²)``;
-    ``∇²g = −2α² (α³/π^{3/2}) e^{−s²}(21/2 − 12 s² + 2 s⁴)``.
-    """
-    s2 = (alpha * np.asarray(r, dtype=float)) ** 2
-    k = alpha**3 / np.pi**1.5 * np.exp(-s2)
-    return (k * (2.5 - s2), -2.0 * alpha * alpha * k * (3.5 - s2),
-            -2.0 * alpha * alpha * k * (10.5 - 12.0 * s2 + 2.0 * s2 * s2))
-
-
-def image_force_density(sources, forces, planes: ImagePlanes, points, alpha: float,
-                        cutoff: float, points_tree: cKDTree | None = None,
-                        compiled: bool = True) -> np.ndarray:
-    """Body force of the global images at ``points``: ``Σ_k χ_k f_img(x; y_k, F_k)``, (m, 3).
-
-    ``f_img = −F g(R) + h² (DF) ∇²g(R) − 2h n [(DF)·R] g'(R)/R`` with ``R = x − y*``
-    (``μU/a²`` for forces in ``μUa``); zero beyond ``cutoff`` of ``y*``.
-    """
-    points = np.atleast_2d(np.asarray(points, dtype=float))
-    out = np.zeros((len(points), 3))
-    if len(planes) == 0 or len(points) == 0:
-        return out
-    ystar = planes.mirrors(sources)
-    if compiled:
-        from .pairs import contiguous, image_density  # numba loads on first use
-
-        F = np.asarray(forces, dtype=float)[planes.source] * planes.weight[:, None]
-        image_density(out, *contiguous(points, ystar, F, planes.normal, planes.height),
-                      float(alpha), float(cutoff))
-        return out
-    tree = cKDTree(points) if points_tree is None else points_tree
-    coo = cKDTree(ystar).sparse_distance_matrix(tree, cutoff, output_type="coo_matrix")
-    k, i = coo.row, coo.col
-    if i.size == 0:
-        return out
-    R = points[i] - ystar[k]
-    g, g1r, lap = modified_gaussian_derivatives(np.sqrt(np.einsum("ij,ij->i", R, R)), alpha)
-    F = np.asarray(forces)[planes.source[k]] * planes.weight[k][:, None]
-    n, h = planes.normal[k], planes.height[k]
-    fn = np.einsum("ij,ij->i", F, n)
-    rD = np.einsum("ij,ij->i", R, F) - 2.0 * fn * np.einsum("ij,ij->i", R, n)
-    c_F = h * h * lap  # DF = F - 2 fn n
-    rows = (c_F - g)[:, None] * F - (2.0 * fn * c_F + 2.0 * h * rD * g1r)[:, None] * n
-    for c in range(3):
-        out[:, c] = np.bincount(i, weights=rows[:, c], minlength=len(points))
-    return out
-
-
 class WallImages:
     """Which sources get Blake images of the local kernel, and about which planes.
 
@@ -403,15 +356,12 @@ class WallImages:
         lies when it presses on a wall.
     h_full : float, optional
         Default ``2/3 h_max``.
-    inside : callable ``points -> bool``, optional
-        The fluid domain (an image whose mirror point is in the fluid is dropped).
     """
 
-    def __init__(self, patches, h_max: float, h_full: float | None = None, inside=None):
+    def __init__(self, patches, h_max: float, h_full: float | None = None):
         self.patches = list(patches)
         self.h_max = float(h_max)
         self.h_full = (2.0 / 3.0) * self.h_max if h_full is None else float(h_full)
-        self.inside = inside
 
     @property
     def walls(self):
@@ -420,8 +370,7 @@ class WallImages:
 
     def planes(self, sources: np.ndarray) -> ImagePlanes:
         """The images of the sources ``(n, 3)``."""
-        return image_planes(self.patches, np.atleast_2d(sources), self.h_full, self.h_max,
-                            self.inside)
+        return image_planes(self.patches, np.atleast_2d(sources), self.h_full, self.h_max)
 
 
 class _NearestOf:
@@ -439,3 +388,13 @@ class _NearestOf:
             better = d < best
             best[better], nrm[better] = d[better], n[better]
         return best, nrm
+
+    def signed_query(self, points):
+        """Signed distance to the nearest patch (> 0 in the fluid)."""
+        P = np.atleast_2d(points)
+        best = np.full(len(P), np.inf)
+        for patch in self.patches:
+            s = patch.signed_query(P)
+            better = np.abs(s) < np.abs(best)
+            best[better] = s[better]
+        return best
