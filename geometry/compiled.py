@@ -53,19 +53,27 @@ def _closest_on_triangle(px, py, pz, A, B, C, t):
 
 
 @njit(cache=True, error_model="numpy")
-def closest_points(P, A, B, C, centroid, radius, candidates, best, Q, tri):
+def closest_points(P, A, B, C, centroid, radius, candidates, reach_k, best, Q, tri, sweep):
     """Exact closest points of ``P`` on the triangles ``(A, B, C)``, in place.
 
-    ``candidates`` (n, k): triangles tried first (the nearest centroids), so that
-    ``best`` is near its final value before the sweep over every triangle whose
-    bounding sphere (``centroid``, ``radius``) reaches within it.  ``best``,
-    ``Q`` and ``tri`` receive the distance, the point and the triangle's index.
+    ``candidates`` (n, k): triangles tried first (the nearest centroids, the
+    k-th of them ``reach_k`` away).  Any closer triangle has its centroid
+    within ``best + max(radius)``; if that is inside ``reach_k`` the candidates
+    held it, else every triangle whose bounding sphere (``centroid``,
+    ``radius``) reaches within ``best`` is tried.  ``best``, ``Q`` and ``tri``
+    receive the distance, the point and the triangle's index.  ``sweep`` False:
+    the candidates only (the nearest of them, not always the nearest of all).
     """
+    r_max = 0.0
+    for t in range(radius.shape[0]):
+        r_max = max(r_max, radius[t])
     for p in range(P.shape[0]):
         px, py, pz = P[p, 0], P[p, 1], P[p, 2]
         best[p] = np.inf
         for j in range(candidates.shape[1]):
             _try(px, py, pz, A, B, C, candidates[p, j], best, Q, tri, p)
+        if not sweep or best[p] + r_max < reach_k[p]:
+            continue
         for t in range(A.shape[0]):
             dx, dy, dz = px - centroid[t, 0], py - centroid[t, 1], pz - centroid[t, 2]
             reach = best[p] + radius[t]

@@ -23,7 +23,8 @@ class BoundaryDistance:
     triangles : (n, 3) int array, optional
         Use these triangles instead of the group's (e.g. one of :func:`smooth_patches`).
     k : int
-        Candidate triangles per point tried first (nearest centroids).
+        Candidate triangles per point tried first (nearest centroids); when
+        they cannot hold the nearest one, every triangle in reach is tried.
 
     Attributes
     ----------
@@ -33,7 +34,7 @@ class BoundaryDistance:
         :class:`capsort.geometry.mesh.DomainMesh`), for :meth:`signed_query`.
     """
 
-    def __init__(self, mesh, group: str = "wall", k: int = 4, triangles=None):
+    def __init__(self, mesh, group: str = "wall", k: int = 24, triangles=None):
         tri = mesh.boundaries[group] if triangles is None else np.asarray(triangles)
         self.A, self.B, self.C = (mesh.points[tri[:, i]] for i in range(3))
         # the mesh orders boundary triangles with outward right-hand normals
@@ -67,28 +68,35 @@ class BoundaryDistance:
         self._memo = (P.copy(), d, n)
         return d.copy(), n.copy()
 
-    def signed_query(self, points: np.ndarray) -> np.ndarray:
+    def signed_query(self, points: np.ndarray, exact: bool = False) -> np.ndarray:
         """Signed distance ``(n,)`` to the nearest triangle: > 0 on the fluid side.
 
         The side is that of the nearest triangle's plane, which is exact where the
-        closest point is inside a triangle and a fair guess at an edge.
+        closest point is inside a triangle and a fair guess at an edge.  Not
+        ``exact``: the nearest of the ``k`` candidate triangles only (a distance
+        that can be too large where triangles differ much in size; the side is
+        right unless a wall thinner than the distance lies between).
         """
         P = np.atleast_2d(np.asarray(points, dtype=float))
-        d, Q, tri = self._closest(P)
+        d, Q, tri = self._closest(P, sweep=exact)
         side = np.einsum("ij,ij->i", P - Q, self.fluid_normal[tri])
         return np.where(side < 0.0, -d, d)
 
-    def _closest(self, P):
-        """Distance, closest point and nearest triangle of each point."""
+    def _closest(self, P, sweep: bool = True):
+        """Distance, closest point and nearest triangle of each point (see ``closest_points``)."""
         if len(P) == 0:
             return np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-        _, idx = self.tree.query(P, k=self.k)
+        dist, idx = self.tree.query(P, k=self.k)
+        dist = dist.reshape(len(P), -1)
+        # a k-th centroid past the tree's end is at infinity: nothing is missed
+        reach = np.where(np.isfinite(dist[:, -1]), dist[:, -1], np.inf)
         # numba (and the yaml its configuration needs) loads on the first query
         from .compiled import closest_points
 
         d, Q, tri = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.int64)
         closest_points(np.ascontiguousarray(P), self.A, self.B, self.C, self._centroid,
-                       self._radius, np.ascontiguousarray(idx.reshape(len(P), -1)), d, Q, tri)
+                       self._radius, np.ascontiguousarray(idx.reshape(len(P), -1)),
+                       np.ascontiguousarray(reach), d, Q, tri, sweep)
         return d, Q, tri
 
     def __call__(self, points: np.ndarray) -> float:

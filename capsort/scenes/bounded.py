@@ -120,7 +120,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     images = None
     if nm.wall_images:
         patches = [BoundaryDistance(mesh, "wall", triangles=t) for t in smooth_patches(mesh)]
-        images = WallImages(patches, h_max=nm.wall_image_range * h)
+        images = WallImages(patches, h_max=nm.wall_image_range * h, walls=walls)
     flow = SurfaceGGEM(GGEMSolver(op, alpha, cutoff, images=images), sl,
                        background=background.u, contact_spacing=nm.contact_spacing)
     ref = reference_shape(c.shape, nm.degree, c.aspect_ratio, c.axis, center)

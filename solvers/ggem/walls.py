@@ -154,7 +154,7 @@ def image_weight(height: np.ndarray, h_full: float, h_max: float) -> np.ndarray:
 
 
 def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
-                 merge_deg: tuple[float, float] = (20.0, 60.0)) -> ImagePlanes:
+                 merge_deg: tuple[float, float] = (20.0, 60.0), walls=None) -> ImagePlanes:
     """Images of the sources about every wall patch within ``h_max``.
 
     Parameters
@@ -173,6 +173,9 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
         beyond ``merge_deg[1]``, so the weights stay continuous as the source
         moves round the edge.  Images about walls facing each other (a gap)
         are kept in full.
+    walls : capsort.geometry.distance.BoundaryDistance, optional
+        All the walls at once, for the side of the mirror points (default: the
+        nearest of the patches, slower).
     """
     sources = np.atleast_2d(sources)
     rows = []  # (source, height, normal) per candidate image
@@ -207,7 +210,8 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
     # by the straight wall before a diffuser, seen from the diffuser's patch): such a
     # singularity near a wall would wreck the wall data.  Fade images whose mirror
     # lies less than a quarter of their height inside the solid (all of them at 3/4).
-    depth = -_NearestOf(patches).signed_query(sources[src] - 2.0 * h[:, None] * nrm)
+    walls = _NearestOf(patches) if walls is None else walls
+    depth = -walls.signed_query(sources[src] - 2.0 * h[:, None] * nrm)
     s = np.clip((depth / h - 0.25) / 0.5, 0.0, 1.0)
     w *= s * s * (3.0 - 2.0 * s)
     planes = ImagePlanes(src, h, nrm, w)
@@ -356,21 +360,25 @@ class WallImages:
         lies when it presses on a wall.
     h_full : float, optional
         Default ``2/3 h_max``.
+    walls : capsort.geometry.distance.BoundaryDistance, optional
+        All the walls as one (the side of the mirror points; default the patches).
     """
 
-    def __init__(self, patches, h_max: float, h_full: float | None = None):
+    def __init__(self, patches, h_max: float, h_full: float | None = None, walls=None):
         self.patches = list(patches)
+        self._all_walls = walls
         self.h_max = float(h_max)
         self.h_full = (2.0 / 3.0) * self.h_max if h_full is None else float(h_full)
 
     @property
     def walls(self):
-        """A distance object over all patches (``query`` gives the nearest of them)."""
-        return _NearestOf(self.patches)
+        """A distance object over all the walls (``query``, ``signed_query``)."""
+        return _NearestOf(self.patches) if self._all_walls is None else self._all_walls
 
     def planes(self, sources: np.ndarray) -> ImagePlanes:
         """The images of the sources ``(n, 3)``."""
-        return image_planes(self.patches, np.atleast_2d(sources), self.h_full, self.h_max)
+        return image_planes(self.patches, np.atleast_2d(sources), self.h_full, self.h_max,
+                            walls=self._all_walls)
 
 
 class _NearestOf:
