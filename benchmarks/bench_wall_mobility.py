@@ -22,9 +22,10 @@ Goldman, Cox & Brenner (1967) / O'Neill (1964) torque-free parallel, both from
 
 The capsule must be stiff enough for its lubrication film not to deform:
 the normal approach at δ = 0.1 and p = 12 came out 61 % too fast at
-Ca = 0.005, 8 % at Ca = 0.001 and 1.2 % at Ca = 2e-4 (elastohydrodynamic
-flattening, ``∝ Ca``), so the normal rows run at ``Ca = min(1e-3, 2e-3 δ)`` (2e-4
-at δ = 0.1) and the parallel ones, insensitive to it, at 1e-3.  The box walls
+Ca = 0.005, 8 % at Ca = 0.001 (box 40 a wide), +2.46 % at 2e-4 and +1.98 %
+at 1e-4 (this box; elastohydrodynamic flattening, ``∝ Ca``: the rigid limit
+extrapolates to +1.5 %), so the normal rows run at ``Ca = min(1e-3, 1e-3 δ)``
+and the parallel ones, insensitive to it, at 1e-3.  The box walls
 are 200 radii away: by the method of reflections each changes the
 resistance by ~(9/16 to 9/8)·a/L, 0.3–0.6 % in all (in a first box of
 40 × 40 × 24 a capsule driven at its centre moved 13 % slower than in free
@@ -101,7 +102,7 @@ def main(argv=None):
     rows = []
     for direction in a.directions:
         for gap in a.gaps:
-            Ca = 1e-3 if direction == "parallel" else min(1e-3, 2e-3 * gap)
+            Ca = 1e-3 if direction == "parallel" else min(1e-3, 1e-3 * gap)
             t_end = 0.12 if direction == "normal" else 0.06
             row = measure(case(msh, gap, direction, a.degree, Ca, t_end, images), direction)
             row.update(gap=gap, direction=direction, Ca=Ca)

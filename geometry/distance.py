@@ -12,6 +12,17 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
+def _barycentric(Q, A, B, C):
+    """Barycentric coordinates ``(n, 3)`` of points ``Q`` on triangles ``(A, B, C)``."""
+    v0, v1, v2 = B - A, C - A, Q - A
+    d00, d01, d11 = (np.einsum("ij,ij->i", a, b) for a, b in ((v0, v0), (v0, v1), (v1, v1)))
+    d20, d21 = np.einsum("ij,ij->i", v2, v0), np.einsum("ij,ij->i", v2, v1)
+    den = d00 * d11 - d01 * d01
+    v = (d11 * d20 - d01 * d21) / den
+    w = (d00 * d21 - d01 * d20) / den
+    return np.clip(np.column_stack([1.0 - v - w, v, w]), 0.0, 1.0)
+
+
 class BoundaryDistance:
     """Distance from points to the triangles of one boundary group.
 
@@ -40,6 +51,12 @@ class BoundaryDistance:
         # the mesh orders boundary triangles with outward right-hand normals
         n = np.cross(self.B - self.A, self.C - self.A)
         self.fluid_normal = -n / np.linalg.norm(n, axis=1)[:, None]
+        # area-weighted vertex normals of these triangles, per triangle corner
+        vertex_normal = np.zeros_like(mesh.points)
+        for i in range(3):
+            np.add.at(vertex_normal, tri[:, i], -0.5 * n)
+        vertex_normal /= np.maximum(np.linalg.norm(vertex_normal, axis=1), 1e-300)[:, None]
+        self._corner_normals = np.stack([vertex_normal[tri[:, i]] for i in range(3)], axis=1)
         self.lower = np.minimum(np.minimum(self.A, self.B), self.C).min(axis=0)
         self.upper = np.maximum(np.maximum(self.A, self.B), self.C).max(axis=0)
         centroids = (self.A + self.B + self.C) / 3
@@ -67,6 +84,30 @@ class BoundaryDistance:
         n = v / np.maximum(d, 1e-300)[:, None]
         self._memo = (P.copy(), d, n)
         return d.copy(), n.copy()
+
+    def smooth_query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Heights ``(n,)`` and unit normals ``(n, 3)`` that vary smoothly along the surface.
+
+        The faceted surface's own normal (:meth:`query`) is constant on a facet and
+        turns abruptly across its edges, which would put kinks into anything built
+        on it (the wall images).  Here the normal is the vertex normals interpolated
+        at the closest point, and the height the distance along it; where the point
+        is off to the side of the triangles (round an edge of the patch) the
+        geometric normal takes over, smoothly between 20° and 40° apart.
+        """
+        P = np.atleast_2d(np.asarray(points, dtype=float))
+        d, Q, tri = self._closest(P)
+        geo = (P - Q) / np.maximum(d, 1e-300)[:, None]
+        lam = _barycentric(Q, self.A[tri], self.B[tri], self.C[tri])
+        n = np.einsum("ij,ijk->ik", lam, self._corner_normals[tri])
+        n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+        cos = np.einsum("ij,ij->i", geo, n)
+        t = np.clip((cos - np.cos(np.radians(40.0)))
+                    / (np.cos(np.radians(20.0)) - np.cos(np.radians(40.0))), 0.0, 1.0)
+        t = t * t * (3.0 - 2.0 * t)  # 1: interpolated normal, 0: geometric
+        n = t[:, None] * n + (1.0 - t[:, None]) * geo
+        n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+        return np.einsum("ij,ij->i", P - Q, n), n
 
     def signed_query(self, points: np.ndarray, exact: bool = False) -> np.ndarray:
         """Signed distance ``(n,)`` to the nearest triangle: > 0 on the fluid side.

@@ -8,9 +8,12 @@ Brenner (1967) / O'Neill (1964) for the torque-free motion parallel to it
 (:mod:`capsort.solvers.sphere_wall`).  Tolerances are the issue's: 2 % for
 gaps ≥ 0.1 a, 5 % down to 0.05 a.  The capsule must be stiff for its film not
 to deform (``benchmarks/bench_wall_mobility.py``: normal approach at δ = 0.1
-is 61 % too fast at Ca = 0.005, 8 % at 1e-3, 1.2 % at 2e-4, the
-elastohydrodynamic flattening ∝ Ca), so the normal cases run at
-``Ca = 2e-3 δ`` (at most 1e-3); the parallel motion is insensitive to it (Ca = 1e-3).
+is 61 % too fast at Ca = 0.005, 8 % at 1e-3, 2.46 % at 2e-4 and 1.98 % at 1e-4,
+the elastohydrodynamic flattening ∝ Ca), so the normal cases run at
+``Ca = 1e-3 δ`` (at most 1e-3); the parallel motion is insensitive to it (Ca = 1e-3).
+Measured (p = 12, box 400): parallel −0.05, −0.07, +0.07, +0.90, +3.50 % at
+δ = 1, 0.5, 0.2, 0.1, 0.05; normal −0.19, −0.07, +0.59 % at δ = 1, 0.5, 0.2
+(Ca 2e-3 δ) and +1.98 % at 0.1 (Ca 1e-4).
 The full table (gaps 0.05–1, both directions) is ``-m slow`` and the
 benchmark; the default suite runs the parallel case at δ = 0.1.
 """
@@ -32,7 +35,7 @@ def box(tmp_path_factory):
 
 
 def check(box, direction, gap, degree=12, t_end=None):
-    Ca = 1e-3 if direction == "parallel" else min(1e-3, 2e-3 * gap)
+    Ca = 1e-3 if direction == "parallel" else min(1e-3, 1e-3 * gap)
     t_end = t_end or (0.12 if direction == "normal" else 0.06)
     row = measure(case(box, gap, direction, degree, Ca, t_end, images=True), direction)
     tol = 0.02 if gap >= 0.1 else 0.05

@@ -49,6 +49,10 @@ from .walls import (
 
 __all__ = ["GGEMSolver", "GGEMParts", "PointForces"]
 
+#: Wall DOFs between ``near`` and ``LEVEL_BAND × near`` of the fine sources blend the
+#: fine and the coarse quadrature (:meth:`GGEMSolver.wall_data`).
+LEVEL_BAND = 1.25
+
 
 @dataclass
 class PointForces:
@@ -244,8 +248,9 @@ class GGEMSolver:
             The quadrature used near the membrane.
         coarse : PointForces or (sources, forces), optional
             A coarser quadrature of the same force distribution, used for the
-            DOFs farther than ``near`` from every source of ``pf``: there the
-            local kernel is smooth on the coarse spacing.
+            DOFs farther than ``near`` from every source of ``pf`` (there the
+            local kernel is smooth on the coarse spacing), alone beyond
+            ``LEVEL_BAND × near`` and blended smoothly with ``pf`` between.
         near : float, optional
             See ``coarse`` (required with it).
         fine : PointForces, optional
@@ -268,21 +273,28 @@ class GGEMSolver:
         if fine is not None and not isinstance(fine, PointForces):
             fine = self.point_forces(*fine)
         bc = self.wall_points
-        close = np.ones(len(bc), dtype=bool)
+        weight = np.ones(len(bc))  # of the quadrature pf at each DOF (the rest: coarse)
         if coarse is not None:
-            d, _ = cKDTree(self._with_images(pf).points).query(bc, distance_upper_bound=near)
-            close = np.isfinite(d)
+            # 1 within ``near`` of pf's sources, falling smoothly to 0 at 1.25 near: a DOF
+            # that changed quadrature abruptly as the capsule moved would make the
+            # velocity jump by the quadratures' difference and cut the time step
+            d, _ = cKDTree(self._with_images(pf).points).query(
+                bc, distance_upper_bound=LEVEL_BAND * near)
+            t = np.clip((d - near) / ((LEVEL_BAND - 1.0) * near), 0.0, 1.0)  # inf -> 1
+            weight = 0.5 * (1.0 + np.cos(np.pi * t))
+        close, far = weight > 0.0, weight < 1.0
         ub = np.zeros((len(bc), 3))
-        if coarse is not None and np.any(~close):
-            ub[~close] = self.short_range(coarse, bc[~close])
+        if coarse is not None and np.any(far):
+            ub[far] = (1.0 - weight[far, None]) * self.short_range(coarse, bc[far])
         if fine is None:
-            ub[close] = self.short_range(pf, bc[close])
+            ub[close] += weight[close, None] * self.short_range(pf, bc[close])
         else:
             inner, outer = Blend(blend, 1), Blend(blend, 2)
             bcc = bc[close]
-            ub[close] = (self.short_range(pf, bcc, pair_weight=outer, image_pair_weight=outer)
-                         + self.short_range(fine, bcc, cutoff=blend, pair_weight=inner,
-                                            image_pair_weight=inner))
+            ub[close] += weight[close, None] * (
+                self.short_range(pf, bcc, pair_weight=outer, image_pair_weight=outer)
+                + self.short_range(fine, bcc, cutoff=blend, pair_weight=inner,
+                                   image_pair_weight=inner))
         if boundary_velocity is not None:
             ub = ub - np.asarray(boundary_velocity(bc), dtype=float)
         dirichlet = np.zeros(self.op.n_u)

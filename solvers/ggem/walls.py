@@ -183,8 +183,8 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
         near = np.flatnonzero(patch.box_distance(sources) < h_max)
         if near.size == 0:
             continue
-        d, n = patch.query(sources[near])
-        keep = d < h_max
+        d, n = patch.smooth_query(sources[near])
+        keep = (d > 0.0) & (d < h_max)
         rows.append((near[keep], d[keep], n[keep]))
     if not rows:
         return ImagePlanes(np.zeros(0, int), np.zeros(0), np.zeros((0, 3)), np.zeros(0))
