@@ -153,3 +153,36 @@ def test_no_image_keeps_its_mirror_point_in_the_fluid(step_mesh):
     # and the signed distance itself: the fluid side of the faces is positive
     s = images.walls.signed_query(np.array([[1.0, 1.0, 1.0], [1.0, 3.0, 1.0], [3.0, 3.0, -0.5]]))
     np.testing.assert_allclose(s, [1.0, -1.0, -0.5], atol=1e-12)
+
+
+def test_image_normals_turn_smoothly_along_a_curved_wall():
+    """Along a faceted cylinder (radius 2, h 0.5) the facet normal is constant on a
+    facet and jumps across its edges; a source sliding past at 0.1 from the wall must
+    see an image normal that turns smoothly (it drove the device's time step down to
+    ~1e-3 when it did not): within 1° of the exact radial normal everywhere (measured
+    0.58°), where the facet normal is up to 6.3° off."""
+    from capsort.geometry.user_mesh import gmsh_session, model_to_domain_mesh, set_mesh_size_options
+
+    with gmsh_session("cyl") as gmsh:
+        occ = gmsh.model.occ
+        vol = occ.addCylinder(0, 0, 0, 0, 0, 3, 2.0)
+        occ.synchronize()
+        gmsh.model.addPhysicalGroup(2, [t for _, t in gmsh.model.getEntities(2)], name="wall")
+        gmsh.model.addPhysicalGroup(3, [vol], name="fluid")
+        set_mesh_size_options(gmsh, 0.5, 0.5)
+        gmsh.model.mesh.generate(3)
+        mesh = model_to_domain_mesh(gmsh, params={"builder": "cyl"}, source="cyl", required=())
+    side = max(smooth_patches(mesh), key=len)  # the curved side
+    patch = BoundaryDistance(mesh, "wall", triangles=side)
+    phi = np.linspace(0.0, 2.0 * np.pi, 721)
+    P = np.column_stack([1.9 * np.cos(phi), 1.9 * np.sin(phi), np.full_like(phi, 1.5)])
+    exact = -P * [1.0, 1.0, 0.0] / 1.9  # into the fluid, towards the axis
+    _, n_facet = patch.query(P)
+    h, n_smooth = patch.smooth_query(P)
+
+    def angle(a, b):
+        return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1, 1)))
+
+    assert angle(n_facet, exact).max() > 3.0  # the facets are visible
+    assert angle(n_smooth, exact).max() < 1.0
+    np.testing.assert_allclose(h, 0.1, atol=0.02)
