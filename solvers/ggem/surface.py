@@ -108,6 +108,7 @@ class SurfaceGGEM:
                                          "wall_data", "assembly", "solve", "evaluate")}
         self.calls = 0
         self.fine_degrees: list[int] = []
+        self._q_fine: int | None = None
 
     @property
     def alpha(self) -> float:
@@ -136,9 +137,7 @@ class SurfaceGGEM:
         d_min = float(np.min(node_height))
         if images is None or d_min >= self.blend:
             return None
-        q = int(np.ceil(np.pi / (self.contact_spacing * max(d_min, 1e-3)) / 4.0)) * 4
-        q = min(max(q, self.source_degree), self.max_degree)
-        self.fine_degrees.append(q)
+        q = self._fine_degree(np.pi / (self.contact_spacing * max(d_min, 1e-3)))
         Y, w, f = surf.quadrature(q, traction)
         parent = _parametric_parent(self.source_degree, q)
         margin = 2.0 * np.pi / self.source_degree * 1.5
@@ -146,6 +145,25 @@ class SurfaceGGEM:
         d, _ = images.walls.query(Y[cand])
         keep = cand[d < self.blend]
         return self.solver.point_forces(Y[keep], f.T[keep] * w[keep, None])
+
+    def _fine_degree(self, wanted: float) -> int:
+        """The fine grid's degree for a wanted one: steps of 25 %, kept while it suffices.
+
+        Each change of the degree changes the velocity by the difference of two
+        quadratures; a degree that followed the gap in steps of 4 did so several
+        times within one time step as a capsule closed on a wall, and the error
+        estimate cut the step.  So the degree moves on a ladder ``2p · 1.25^k``
+        (multiples of 4), up as soon as the wanted degree exceeds it and down
+        only once it falls below ``1/1.5`` of it.
+        """
+        q = self._q_fine
+        if q is None or wanted > q or wanted < q / 1.5:
+            q = self.source_degree
+            while q < wanted and q < self.max_degree:
+                q = int(np.ceil(q * 1.25 / 4.0)) * 4
+            q = self._q_fine = min(q, self.max_degree)
+        self.fine_degrees.append(q)
+        return q
 
     def velocity(self, surf, traction: np.ndarray) -> SurfaceVelocity:
         """``background + u_d`` at the nodes of ``surf`` for the traction ``f`` (``μU/a``)."""
