@@ -27,23 +27,12 @@ bounds below were set from the observed behaviour with a margin of 2-5x, so that
 fail if a coefficient, sign or normalisation is wrong.
 """
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-try:
-    from capsort.solvers import sphere_wall as sw
-except ImportError:  # package top level mid-restructuring: the module is self-contained
-    _path = Path(__file__).resolve().parents[1] / "solvers" / "sphere_wall.py"
-    _spec = importlib.util.spec_from_file_location("capsort_sphere_wall", _path)
-    sw = importlib.util.module_from_spec(_spec)
-    sys.modules[_spec.name] = sw
-    _spec.loader.exec_module(sw)
-
+from capsort.solvers import sphere_wall as sw
 
 # Chaoui & Feuillebois (2003) Tables 11 and 13: (a_k, b_k), k = 0..5 (see module docstring).
 _CF_SMALL_GAP = {
