@@ -36,6 +36,16 @@ def _blend(d, radius, mode):
 
 
 @njit(cache=True, error_model="numpy")
+def _pair(r2, rc2, skip2, radius, mode):
+    """``(r, weight)`` of a pair at squared distance ``r2``; weight 0 beyond the cut-off
+    (``r2 > rc2``) or on a source (``r2 <= skip2``)."""
+    if r2 > rc2 or r2 <= skip2:
+        return 0.0, 0.0
+    r = math.sqrt(r2)
+    return r, _blend(r, radius, mode)
+
+
+@njit(cache=True, error_model="numpy")
 def image_velocity(out, points, ystar, forces, normal, height, alpha, cutoff, scale,
                    blend_radius, blend_mode, exact):
     """Accumulate ``scale · 8πμ u`` of images (pairs within ``cutoff``) into ``out``.
@@ -60,10 +70,7 @@ def image_velocity(out, points, ystar, forces, normal, height, alpha, cutoff, sc
             Ry = points[ii, 1] - ystar[kk, 1]
             Rz = points[ii, 2] - ystar[kk, 2]
             r2 = Rx * Rx + Ry * Ry + Rz * Rz
-            if r2 > rc2 or r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
-            w = _blend(r, blend_radius, blend_mode)
+            r, w = _pair(r2, rc2, 0.0, blend_radius, blend_mode)
             if w == 0.0:
                 continue
             inv = 1.0 / r
@@ -117,11 +124,7 @@ def local_velocity_all(out, points, sources, forces, alpha, cutoff, scale, blend
             rx = points[i, 0] - sources[j, 0]
             ry = points[i, 1] - sources[j, 1]
             rz = points[i, 2] - sources[j, 2]
-            r2 = rx * rx + ry * ry + rz * rz
-            if r2 > rc2 or r2 <= st2:
-                continue
-            d = math.sqrt(r2)
-            w = _blend(d, blend_radius, blend_mode)
+            d, w = _pair(rx * rx + ry * ry + rz * rz, rc2, st2, blend_radius, blend_mode)
             if w == 0.0:
                 continue
             inv = 1.0 / d
