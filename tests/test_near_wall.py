@@ -16,13 +16,13 @@ import pytest
 from capsort.geometry.builders import cached_mesh
 from capsort.geometry.distance import BoundaryDistance, smooth_patches
 from capsort.solvers.ggem import GGEMSolver, blake_velocity, default_alpha, median_edge_length
-from capsort.solvers.ggem.kernels import local_velocity, oseen_velocity
+from capsort.solvers.ggem.kernels import oseen_velocity
 from capsort.solvers.ggem.walls import (
     ImagePlanes,
     WallImages,
     blake_image_velocity,
     image_weight,
-    local_image_velocity,
+    wall_image_velocity,
 )
 from capsort.solvers.stokes import StokesOperator
 
@@ -56,17 +56,23 @@ def test_image_system_is_blakes_solution(normal):
     assert np.abs(u_wall).max() < 1e-14
 
 
-def test_short_range_with_images_is_smooth_on_the_wall():
-    """On the plane, G_l + I_l = −(G_g + I_g): bounded by the smooth global part's size
-    (α/(2π^{3/2}) |F| ~ 0.1 |F| at α = 1) however close the source (d = 0.01), while G_l
-    alone peaks like 1/(4π d) there (8 at d = 0.01)."""
-    alpha, d = 1.0, 0.01
-    y, F = np.array([[0.0, 0.0, d]]), np.array([[0.0, 0.0, 1.0]])
-    wall = np.column_stack([RNG.uniform(-0.3, 0.3, (200, 2)), np.zeros(200)])
-    ul = local_velocity(y, F, wall, alpha, cutoff=4.0)
-    us = ul + local_image_velocity(y, F, plane(d), wall, alpha, cutoff=4.0)
-    assert np.abs(ul).max() > 1.0
-    assert np.abs(us).max() < 0.15
+def test_compiled_images_are_blakes():
+    """The compiled image sum equals the numpy reference (Blake's image system) to
+    round-off, for two images of three sources at targets near and far; a weight and a
+    cut-off act as documented."""
+    y = np.array([[0.1, -0.2, 0.3], [0.5, 0.4, 0.05], [-0.3, 0.2, 0.9]])
+    F = RNG.normal(size=(3, 3))
+    planes = ImagePlanes(np.array([0, 1, 2, 0]), np.array([0.3, 0.05, 0.9, 0.4]),
+                         np.array([[0, 0, 1.0], [0, 0, 1.0], [0, 0, 1.0], [1.0, 0, 0]]),
+                         np.ones(4))
+    x = RNG.uniform(-2, 2, (50, 3)) + [0, 0, 2.5]
+    ref = blake_image_velocity(y, F, planes, x)
+    np.testing.assert_allclose(wall_image_velocity(y, F, planes, x), ref,
+                               rtol=1e-12, atol=1e-14 * np.abs(ref).max())
+    half = ImagePlanes(planes.source, planes.height, planes.normal, np.full(4, 0.5))
+    np.testing.assert_allclose(wall_image_velocity(y, F, half, x), 0.5 * ref, rtol=1e-12,
+                               atol=1e-14 * np.abs(ref).max())
+    assert not np.any(wall_image_velocity(y, F, planes, x, cutoff=1e-3))
 
 
 def test_image_weights():

@@ -44,7 +44,7 @@ from .walls import (
     Blend,
     ImagePlanes,
     WallImages,
-    local_image_velocity,
+    wall_image_velocity,
 )
 
 __all__ = ["GGEMSolver", "GGEMParts", "PointForces"]
@@ -230,8 +230,8 @@ class GGEMSolver:
             far = np.inf if cutoff is None else cutoff
             u += local_velocity(pf.points, imaged, pts, 0.0, far, self.mu, include_self,
                                 pair_weight=pair_weight)  # α = 0: the Oseen tensor
-            u += local_image_velocity(pf.points, pf.forces, pf.planes, pts, self.alpha, far,
-                                      self.mu, pair_weight=image_pair_weight, exact=True)
+            u += wall_image_velocity(pf.points, pf.forces, pf.planes, pts, far, self.mu,
+                                     pair_weight=image_pair_weight)
         return u
 
     def local(self, sources, forces, points, include_self: bool = False) -> np.ndarray:

@@ -2,13 +2,13 @@
 
 For every (target, source) pair within the cut-off: the screened local kernel
 ``G_l`` (or the Oseen tensor, ``α = 0``), and for every (target, image) pair
-Blake's image system about a wall's tangent plane, exact or of the screened
-kernel (:mod:`capsort.solvers.ggem.walls`).  In numpy each pair costs some
+Blake's exact image system about a wall's tangent plane
+(:mod:`capsort.solvers.ggem.walls`).  In numpy each pair costs some
 fifty temporary arrays plus the KD-tree pair list (~1 µs a pair measured on
 this machine); these loops test every pair's distance and do the arithmetic
-in registers (a few ns per pair tested).  The formulas are those of
-:func:`capsort.solvers.ggem.walls._image_rows`, which stays the readable
-reference: the tests compare both.
+in registers (a few ns per pair tested).  The image formulas are those of
+:func:`capsort.solvers.ggem.walls.blake_image_velocity`, which stays the
+readable reference: the tests compare both.
 
 Compiled on first use and cached on disk (``cache=True``).
 """
@@ -46,18 +46,15 @@ def _pair(r2, rc2, skip2, radius, mode):
 
 
 @njit(cache=True, error_model="numpy")
-def image_velocity(out, points, ystar, forces, normal, height, alpha, cutoff, scale,
-                   blend_radius, blend_mode, exact):
-    """Accumulate ``scale · 8πμ u`` of images (pairs within ``cutoff``) into ``out``.
+def image_velocity(out, points, ystar, forces, normal, height, cutoff, scale,
+                   blend_radius, blend_mode):
+    """Accumulate ``scale · 8πμ u`` of Blake's images (pairs within ``cutoff``) into ``out``.
 
-    ``exact``: Blake's image system of the Oseen tensor (long-ranged); else the
-    image of the screened local kernel.  ``forces[k]`` is the image's force times
+    ``forces[k]`` is the image's force times
     its weight; ``blend_mode`` 1/2 weights each pair by the fine/coarse blend of
     its distance to the mirror point (:func:`capsort.solvers.ggem.walls.blend_weight`
     with ``blend_radius``).
     """
-    c = 2.0 * alpha / _SQRT_PI
-    a2 = alpha * alpha
     rc2 = cutoff * cutoff
     for kk in range(ystar.shape[0]):
         Fx, Fy, Fz = forces[kk, 0], forces[kk, 1], forces[kk, 2]
@@ -75,22 +72,8 @@ def image_velocity(out, points, ystar, forces, normal, height, alpha, cutoff, sc
                 continue
             inv = 1.0 / r
             i2 = inv * inv
-            if exact:
-                A, A1, A2 = inv, -i2, 2.0 * i2 * inv
-                B, B1, B2 = i2 * inv, -3.0 * i2 * i2, 12.0 * i2 * i2 * inv
-            else:
-                s = alpha * r
-                g = c * math.exp(-s * s)
-                E = math.erfc(s) * inv
-                E1 = -(g + E) * inv
-                E2 = 2.0 * a2 * g + 2.0 * (g + E) * inv * inv
-                g1 = -2.0 * a2 * r * g
-                g2 = (-2.0 * a2 + 4.0 * a2 * a2 * r2) * g
-                A, A1, A2 = E - g, E1 - g1, E2 - g2
-                P, P1, P2 = E + g, E1 + g1, E2 + g2
-                B = P * i2
-                B1 = P1 * i2 - 2.0 * P * i2 * inv
-                B2 = P2 * i2 - 4.0 * P1 * i2 * inv + 6.0 * P * i2 * i2
+            A, A1, A2 = inv, -i2, 2.0 * i2 * inv
+            B, B1, B2 = i2 * inv, -3.0 * i2 * i2, 12.0 * i2 * i2 * inv
             rF = Rx * Fx + Ry * Fy + Rz * Fz
             rn = Rx * nx + Ry * ny + Rz * nz
             rD = rF - 2.0 * fn * rn

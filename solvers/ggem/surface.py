@@ -42,7 +42,7 @@ from capsort.geometry.surface import SphericalGrid
 from ..surface_flow import SurfaceVelocity
 from .hybrid import PointForces
 from .kernels import global_free_velocity
-from .walls import Blend, local_image_velocity
+from .walls import Blend, wall_image_velocity
 
 __all__ = ["SurfaceGGEM", "NEAR_WALL_SPACINGS"]
 
@@ -226,9 +226,9 @@ def _image_only(solver, pf: PointForces, points, cutoff=None, pair_weight=None):
         return np.zeros((len(points), 3))
     pf = solver._with_images(pf)
     points = solver._wrap(np.atleast_2d(points)) if solver.op is not None else points
-    return local_image_velocity(pf.points, pf.forces, pf.planes, points, solver.alpha,
-                                np.inf if cutoff is None else cutoff, solver.mu,
-                                pair_weight=pair_weight, exact=True)
+    return wall_image_velocity(pf.points, pf.forces, pf.planes, points,
+                               np.inf if cutoff is None else cutoff, solver.mu,
+                               pair_weight=pair_weight)
 
 
 _PARENTS: dict[tuple[int, int], np.ndarray] = {}

@@ -51,11 +51,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
-from scipy.special import erfc
 
 __all__ = ["ImagePlanes", "WallImages", "image_planes", "image_weight", "blend_weight",
-           "blake_image_velocity", "local_image_velocity"]
+           "blake_image_velocity", "wall_image_velocity"]
 
 SQRT_PI = np.sqrt(np.pi)
 
@@ -220,25 +218,6 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
 
 
 # ---------------------------------------------------------------- radial kernels
-def _local_radial(r, alpha):
-    """``A, A', A'', B, B', B''`` of the local kernel ``G_l = A I + B r r`` (times 8πμ)."""
-    c = 2.0 * alpha / SQRT_PI
-    s = alpha * r
-    g = c * np.exp(-s * s)
-    inv = 1.0 / r
-    E = erfc(s) * inv
-    E1 = -(g + E) * inv
-    E2 = 2.0 * alpha * alpha * g + 2.0 * (g + E) * inv * inv
-    g1 = -2.0 * alpha * alpha * r * g
-    g2 = (-2.0 * alpha * alpha + 4.0 * alpha**4 * r * r) * g
-    P, P1, P2 = E + g, E1 + g1, E2 + g2
-    i2 = inv * inv
-    B = P * i2
-    B1 = P1 * i2 - 2.0 * P * i2 * inv
-    B2 = P2 * i2 - 4.0 * P1 * i2 * inv + 6.0 * P * i2 * i2
-    return E - g, E1 - g1, E2 - g2, B, B1, B2
-
-
 def _oseen_radial(r, alpha=None):
     """The same for the Oseen tensor ``S = I/r + r r/r³``."""
     inv = 1.0 / r
@@ -285,59 +264,40 @@ def blake_image_velocity(sources, forces, planes: ImagePlanes, points, mu: float
     return out / (8.0 * np.pi * mu)
 
 
-def local_image_velocity(sources, forces, planes: ImagePlanes, points, alpha: float,
-                         cutoff: float, mu: float = 1.0, pair_weight=None,
-                         compiled: bool = True, exact: bool = False) -> np.ndarray:
-    """``Σ_images χ_k I_l(x_i; y_k)·F_k`` over the images within ``cutoff`` of their mirror.
+def wall_image_velocity(sources, forces, planes: ImagePlanes, points, cutoff: float = np.inf,
+                        mu: float = 1.0, pair_weight: Blend | None = None) -> np.ndarray:
+    """``Σ_k χ_k u_img,k``: Blake's exact images, weighted, by the compiled pair loop.
 
     Parameters
     ----------
     sources, forces : (n, 3) arrays
         Point forces (``μUa``).
     planes : ImagePlanes
-        The images: source index, height, normal, weight.
+        The images: source index, height, normal, weight ``χ``.
     points : (m, 3) array
         Targets (in the fluid, so never at a mirror point).
-    alpha, cutoff : float
-        GGEM splitting parameter and the local kernel's cut-off.
-    pair_weight : callable ``distance -> weight``, optional
+    cutoff : float
+        Pairs farther than this from the mirror point are left out (a blended
+        fine level); default all.
+    pair_weight : Blend, optional
         Extra weight of each (target, image) pair as a function of the distance
         from the target to the mirror point (a partition of unity).
-    compiled : bool
-        The compiled pair loop (:mod:`.pairs`); False: the numpy reference.
-    exact : bool
-        Blake's exact image system (the Oseen singularities, long-ranged: use an
-        infinite ``cutoff``) instead of the screened local one.
+
+    :func:`blake_image_velocity` is the same sum in numpy, unweighted: the
+    readable reference the tests compare with.
     """
     points = np.atleast_2d(np.asarray(points, dtype=float))
     out = np.zeros((len(points), 3))
     if len(planes) == 0 or len(points) == 0:
         return out
-    ystar = planes.mirrors(sources)
-    if compiled and (pair_weight is None or isinstance(pair_weight, Blend)):
-        from .pairs import contiguous, image_velocity  # numba loads on first use
+    from .pairs import contiguous, image_velocity  # numba loads on first use
 
-        F = np.asarray(forces, dtype=float)[planes.source] * planes.weight[:, None]
-        mode, radius = (0, 1.0) if pair_weight is None else (pair_weight.mode,
-                                                               pair_weight.radius)
-        image_velocity(out, *contiguous(points, ystar, F, planes.normal, planes.height),
-                       float(alpha), float(min(cutoff, 1e300)), 1.0 / (8.0 * np.pi * mu),
-                       float(radius), mode, bool(exact))
-        return out
-    coo = cKDTree(points).sparse_distance_matrix(cKDTree(ystar), cutoff,
-                                                 output_type="coo_matrix")
-    i, k = coo.row, coo.col
-    if i.size == 0:
-        return out
-    w = planes.weight[k]
-    if pair_weight is not None:
-        w = w * pair_weight(coo.data)
-    F = np.asarray(forces)[planes.source[k]] * w[:, None]
-    rows = _image_rows(points[i] - ystar[k], F, planes.normal[k], planes.height[k],
-                       _oseen_radial if exact else _local_radial, alpha)
-    for c in range(3):
-        out[:, c] = np.bincount(i, weights=rows[:, c], minlength=len(points))
-    return out / (8.0 * np.pi * mu)
+    F = np.asarray(forces, dtype=float)[planes.source] * planes.weight[:, None]
+    mode, radius = (0, 1.0) if pair_weight is None else (pair_weight.mode, pair_weight.radius)
+    image_velocity(out, *contiguous(points, planes.mirrors(sources), F, planes.normal,
+                                    planes.height),
+                   float(min(cutoff, 1e300)), 1.0 / (8.0 * np.pi * mu), float(radius), mode)
+    return out
 
 
 class WallImages:
