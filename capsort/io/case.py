@@ -161,8 +161,9 @@ class Numerics(_Section):
     solver: Literal["auto", "minres", "direct"] = "auto"
     wall_repulsion: NonNegative = 100.0  # short-range wall repulsion strength (0: off)
     wall_repulsion_range: Positive = 0.15  # its range d0 (a)
-    # Blake images of the local GGEM kernel for sources near the walls (DESIGN §9), and
-    # their range in units of the wall's element size (in full up to 2/3 of it)
+    # near-wall short range (DESIGN §9): a source near a wall takes its whole half-space
+    # (Oseen + Blake image) flow; the range in units of the wall's element size (in
+    # full up to 2/3 of it)
     wall_images: bool = False
     wall_image_range: Positive = 3.0
     # near-wall quadrature spacing, as a fraction of the smallest node-wall distance

@@ -275,7 +275,7 @@ class GGEMSolver:
         bc = self.wall_points
         weight = np.ones(len(bc))  # of the quadrature pf at each DOF (the rest: coarse)
         if coarse is not None:
-            # 1 within ``near`` of pf's sources, falling smoothly to 0 at 1.25 near: a DOF
+            # 1 within ``near`` of pf's sources, 0 beyond LEVEL_BAND × near: a DOF
             # that changed quadrature abruptly as the capsule moved would make the
             # velocity jump by the quadratures' difference and cut the time step
             d, _ = cKDTree(self._with_images(pf).points).query(
