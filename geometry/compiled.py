@@ -3,6 +3,8 @@
 ``closest_points``: the exact closest point of many points on a set of
 triangles, by Ericson's region tests (*Real-Time Collision Detection* §5.1.5),
 over every triangle whose bounding sphere reaches within the current estimate.
+``candidate_points``: each point's closest point on each of its candidate
+triangles (for blends over near-equidistant triangles).
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["closest_points"]
+__all__ = ["candidate_points", "closest_points"]
 
 
 @njit(cache=True, error_model="numpy")
@@ -90,3 +92,15 @@ def _try(px, py, pz, A, B, C, t, best, Q, tri, p):
         best[p] = dist
         tri[p] = t
         Q[p, 0], Q[p, 1], Q[p, 2] = qx, qy, qz
+
+
+@njit(cache=True, error_model="numpy")
+def candidate_points(P, A, B, C, candidates, dist, Q):
+    """Closest point ``Q[p, j]`` and distance ``dist[p, j]`` of ``P[p]`` on triangle ``candidates[p, j]``."""
+    for p in range(P.shape[0]):
+        px, py, pz = P[p, 0], P[p, 1], P[p, 2]
+        for j in range(candidates.shape[1]):
+            qx, qy, qz = _closest_on_triangle(px, py, pz, A, B, C, candidates[p, j])
+            ex, ey, ez = px - qx, py - qy, pz - qz
+            dist[p, j] = np.sqrt(ex * ex + ey * ey + ez * ez)
+            Q[p, j, 0], Q[p, j, 1], Q[p, j, 2] = qx, qy, qz

@@ -23,6 +23,13 @@ def _barycentric(Q, A, B, C):
     return np.clip(np.column_stack([1.0 - v - w, v, w]), 0.0, 1.0)
 
 
+#: Triangles (nearest centroids to the closest point) searched for the normal
+#: projection of :meth:`BoundaryDistance.smooth_query`.
+SMOOTH_CANDIDATES = 12
+#: Newton iterations of the normal projection (from the closest point).
+PROJECTION_ITERATIONS = 6
+
+
 class BoundaryDistance:
     """Distance from points to the triangles of one boundary group.
 
@@ -89,14 +96,69 @@ class BoundaryDistance:
         """Heights ``(n,)`` and unit normals ``(n, 3)`` that vary smoothly along the surface.
 
         The faceted surface's own normal (:meth:`query`) is constant on a facet and
-        turns abruptly across its edges, which would put kinks into anything built
-        on it (the wall images).  Here the normal is the vertex normals interpolated
-        at the closest point, and the height the distance along it; where the point
-        is off to the side of the triangles (round an edge of the patch) the
-        geometric normal takes over, smoothly between 20° and 40° apart.
+        turns abruptly across its edges, and the closest point itself leaps from
+        one triangle to another across the slightly concave edges an unstructured
+        triangulation of a curved wall has (measured on the device's obstacle: an
+        image's height by 0.002 and its normal by 0.4° within a step of 1e-4,
+        which cut the time step).  Either would put kinks into anything built on
+        it (the wall images).  So the foot point is instead the *normal
+        projection* onto the triangles with their vertex normals interpolated
+        linearly (as in Phong shading): the point ``Q`` of a triangle with
+        ``P − Q`` along the interpolated normal ``N(Q)``, found by Newton's method
+        from the closest point.  ``N`` is continuous across edges, so foot point,
+        height ``|P − Q|`` and normal ``N/|N|`` move continuously with ``P`` (for
+        heights below the wall's curvature radius, where the projection is
+        unique), and on a smooth wall they approach the exact ones as the
+        vertex normals do.  Where no triangle of the patch holds the projection
+        (the point is off to the side of the patch, round an edge) the closest
+        point is used, its interpolated normal turning to the geometric one
+        between 20° and 40° apart.
         """
         P = np.atleast_2d(np.asarray(points, dtype=float))
         d, Q, tri = self._closest(P)
+        if len(P) == 0:
+            return d, Q
+        h, n = self._closest_point_normals(P, Q, tri, d)
+        cand = self.tree.query(Q, k=min(SMOOTH_CANDIDATES, len(self._radius)))[1]
+        # the nearest triangle first (the usual holder), then the nearest centroids
+        cand = np.column_stack([tri, np.array(cand, dtype=np.int64).reshape(len(P), -1)])
+        hp, n_p, found = self._normal_projection(P, cand, Q, d)
+        h[found], n[found] = hp[found], n_p[found]
+        return h, n
+
+    def _normal_projection(self, P, cand, Q0, d0):
+        """Normal projection of each point onto the first candidate triangle that holds it.
+
+        Returns heights, unit normals and a mask of the points projected.
+        """
+        n_pts, k = cand.shape
+        t = cand.ravel()
+        Pk = np.repeat(P, k, axis=0)
+        V0, e1, e2 = self.A[t], self.B[t] - self.A[t], self.C[t] - self.A[t]
+        N0 = self._corner_normals[t, 0]
+        m1, m2 = self._corner_normals[t, 1] - N0, self._corner_normals[t, 2] - N0
+        # start from the closest point's barycentric coordinates on each triangle
+        lam = _barycentric(np.repeat(Q0, k, axis=0), self.A[t], self.B[t], self.C[t])
+        u, v, h = lam[:, 1], lam[:, 2], np.repeat(d0, k)
+        for _ in range(PROJECTION_ITERATIONS):
+            N = N0 + u[:, None] * m1 + v[:, None] * m2
+            F = V0 + u[:, None] * e1 + v[:, None] * e2 + h[:, None] * N - Pk
+            J = np.stack([e1 + h[:, None] * m1, e2 + h[:, None] * m2, N], axis=2)
+            step = np.linalg.solve(J, -F[:, :, None])[:, :, 0]
+            u, v, h = u + step[:, 0], v + step[:, 1], h + step[:, 2]
+        N = N0 + u[:, None] * m1 + v[:, None] * m2
+        F = V0 + u[:, None] * e1 + v[:, None] * e2 + h[:, None] * N - Pk
+        tol = 1e-9
+        ok = ((u >= -tol) & (v >= -tol) & (u + v <= 1.0 + tol) & (h > 0.0)
+              & (np.linalg.norm(F, axis=1) < 1e-10 * (1.0 + np.abs(h))))
+        ok = ok.reshape(n_pts, k)
+        found = ok.any(axis=1)
+        first = np.argmax(ok, axis=1) + k * np.arange(n_pts)
+        norm = np.linalg.norm(N[first], axis=1)
+        return h[first] * norm, N[first] / np.maximum(norm, 1e-300)[:, None], found
+
+    def _closest_point_normals(self, P, Q, tri, d):
+        """Height and normal from the closest point: interpolated normal, geometric off the side."""
         geo = (P - Q) / np.maximum(d, 1e-300)[:, None]
         lam = _barycentric(Q, self.A[tri], self.B[tri], self.C[tri])
         n = np.einsum("ij,ijk->ik", lam, self._corner_normals[tri])

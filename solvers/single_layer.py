@@ -26,8 +26,8 @@ Gauss–Legendre rule in ``theta'`` times the trapezoidal rule in ``phi'``
 converges spectrally.
 
 Cost: the fields ``X`` (3 coordinates) and ``f J`` (3 components) are needed at
-every target's rotated nodes, ``N * M`` points (``N = M = 2 (p+1)^2`` by
-default).  Rather than a non-uniform transform per target (DESIGN §4: 0.2 s at
+every target's rotated nodes, ``N * M`` points (``N = 2 (p+1)^2``,
+``M = (2p+1)(2p+2)`` by default).  Rather than a non-uniform transform per target (DESIGN §4: 0.2 s at
 p = 16) we use that the rotated node sets of all targets on one colatitude ring
 differ only by a rotation about ``z``: node ``k`` of target ``(theta_i, phi_j)``
 has parametric position ``(theta_ik, phi_ik + phi_j)``.  Thus for each target
@@ -41,10 +41,19 @@ halves that part -- then ``leg2map`` (one short FFT per ring) twice, with
 in total, no per-target matrices, ``O(p^4)`` memory for the output only.  The
 kernel is then summed with numpy over the ``N x M`` pairs.
 
-Measured (1 thread, idle machine, 6 fields): p = 12: ~15 ms, p = 16: ~50 ms,
-p = 24: ~270 ms per :meth:`SingleLayer.on_surface`; ``leg2map`` ~50 %,
-``alm2leg`` ~20 %, the kernel arithmetic ~25 %.  Error on a translating prolate
-spheroid (aspect 2): 5e-5 (p = 8), 7e-7 (12), 8e-9 (16), 1e-12 (24).
+The rotated rule has ``2p + 1`` Gauss–Legendre nodes in ``theta'`` (not
+``p + 1``): the integrand ``S . f J sin(theta')`` is a product of degree-``p``
+fields, and a capsule at its resolution limit (a deformed membrane has
+coefficients up to degree ``p``) aliases on ``p + 1`` nodes.  On a rough
+surface with a random degree-``p`` traction (``tests/test_single_layer.py``)
+the error against a converged rule is 1.4e-2 with ``p + 1`` and 1.7e-4 with
+``2p + 1`` nodes at p = 10 (9.8e-3 and 2.3e-4 at p = 16); in the device the
+spurious volume flux of the single layer of a Ca 0.2 capsule flattened on the
+obstacle fell from 5.9 % to 0.7 % of its volume per flow time.  Smooth data
+(ellipsoids) are limited by the representation of ``f``, not by the rule.
+Cost (1 thread, 6 fields): p = 10: 27 ms with ``p + 1`` nodes, 38 ms with
+``2p + 1``; p = 16: 127 and 332 ms per :meth:`SingleLayer.on_surface`
+(``leg2map`` ~50 %, ``alm2leg`` ~20 %, the kernel arithmetic ~25 %).
 """
 
 from __future__ import annotations
@@ -71,7 +80,8 @@ class SingleLayer:
     nthreads : int
         Threads for the ducc0 transforms.
     rot_theta : int, optional
-        Gauss–Legendre nodes in the rotated colatitude ``theta'`` (default ``p + 1``).
+        Gauss–Legendre nodes in the rotated colatitude ``theta'`` (default
+        ``2p + 1``: de-aliased for fields resolved up to degree ``p``).
     rot_phi : int, optional
         Trapezoidal nodes in the rotated longitude ``phi'`` (default ``2p + 2``).
     upsample : int, optional
@@ -80,10 +90,9 @@ class SingleLayer:
     Notes
     -----
     The accuracy on the surface is set by the degree-``p`` representation of
-    ``f J`` (interpolated to the rotated nodes) and by the rotated rule.  For
-    smooth data the rotated rule dominates (``tests/test_single_layer.py``: at
-    p = 8 doubling it lowers the error from 5e-5 to 3e-9); the default
-    ``(p+1) x (2p+2)`` gives spectral decay with ``p`` at the cost above.
+    ``f J`` (interpolated to the rotated nodes) and by the rotated rule; the
+    default rule resolves products of degree-``p`` fields (module notes), so
+    what remains is the representation.
     """
 
     def __init__(self, p: int, nthreads: int = 1, rot_theta: int | None = None,
@@ -92,7 +101,7 @@ class SingleLayer:
         self.nthreads = int(nthreads)
         sg = SphericalGrid(self.p)
         self.ntheta, self.nphi = sg.ntheta, sg.nphi
-        self.n_rot_theta = int(rot_theta or self.p + 1)
+        self.n_rot_theta = int(rot_theta or 2 * self.p + 1)
         self.n_rot_phi = int(rot_phi or 2 * self.p + 2)
         self.upsample_degree = int(upsample or 2 * self.p)
         self.theta = np.asarray(sg.theta)

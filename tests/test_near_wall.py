@@ -192,3 +192,44 @@ def test_image_normals_turn_smoothly_along_a_curved_wall():
     assert angle(n_facet, exact).max() > 3.0  # the facets are visible
     assert angle(n_smooth, exact).max() < 1.0
     np.testing.assert_allclose(h, 0.1, atol=0.02)
+
+
+def test_image_foot_moves_continuously_round_a_convex_wall():
+    """Outside a faceted cylinder (the obstacle's kind of wall: radius 2, h 0.5,
+    unstructured, so some facet edges are slightly concave) the closest point
+    leaps between triangles; the image's height and normal must still vary
+    continuously along a path at heights 0.1–1 (measured with the normal
+    projection: |dn/ds| ≤ 0.51 against the exact 1/r ≤ 0.48, |dh/ds| ≤ 0.12,
+    ≤ 0.35° off the radial normal; with the closest point's interpolated normal
+    |dn/ds| reached 9.1 and |dh/ds| 3.4 at height 1, jumps that cut the
+    device's time step)."""
+    from capsort.geometry.user_mesh import gmsh_session, model_to_domain_mesh, set_mesh_size_options
+
+    with gmsh_session("cylinder_outside") as gmsh:
+        occ = gmsh.model.occ
+        fluid, _ = occ.cut([(3, occ.addBox(-4, -4, 0, 8, 8, 3))],
+                           [(3, occ.addCylinder(0, 0, 0, 0, 0, 3, 2.0))])
+        occ.synchronize()
+        gmsh.model.addPhysicalGroup(2, [t for _, t in gmsh.model.getEntities(2)], name="wall")
+        gmsh.model.addPhysicalGroup(3, [t for _, t in fluid], name="fluid")
+        set_mesh_size_options(gmsh, 0.5, 0.5)
+        gmsh.model.mesh.generate(3)
+        mesh = model_to_domain_mesh(gmsh, params={"builder": "cylinder_outside"},
+                                    source="cylinder_outside", required=())
+    P = mesh.points
+
+    def radius(tri):
+        return np.linalg.norm(P[tri].mean(axis=1)[:, :2], axis=1)
+
+    side = max((t for t in smooth_patches(mesh) if np.allclose(radius(t), 2.0, atol=0.1)), key=len)
+    patch = BoundaryDistance(mesh, "wall", triangles=side)
+    phi = np.linspace(0.3, 0.3 + np.pi / 2, 4001)
+    for r in (2.1, 2.3, 3.0):
+        X = np.column_stack([r * np.cos(phi), r * np.sin(phi), 1.5 + 0.3 * np.sin(2 * phi)])
+        h, n = patch.smooth_query(X)
+        ds = np.linalg.norm(np.diff(X, axis=0), axis=1)
+        assert np.max(np.linalg.norm(np.diff(n, axis=0), axis=1) / ds) < 1.5 / r, r
+        assert np.max(np.abs(np.diff(h)) / ds) < 0.25, r
+        radial = X * [1.0, 1.0, 0.0] / r
+        off = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", n, radial), -1.0, 1.0)))
+        assert off.max() < 0.5, r

@@ -8,7 +8,7 @@ p = 8: 5.0e-5, p = 12: 6.6e-7, p = 16: 8.4e-9, p = 20: 1.1e-10.
 import numpy as np
 import pytest
 
-from capsort.geometry.surface import ellipsoid, sphere
+from capsort.geometry.surface import CapsuleSurface, SphericalGrid, ellipsoid, sphere
 from capsort.solvers.single_layer import SingleLayer
 
 
@@ -75,14 +75,46 @@ def test_spectral_convergence_prolate():
     assert errs[1] < errs[0] / 50 and errs[2] < errs[1] / 50, errs
 
 
-def test_finer_rotated_rule_improves_fixed_degree():
-    """At fixed p the rotated rule, not the surface representation, limits the accuracy."""
+def test_finer_rotated_longitude_rule_improves_smooth_data():
+    """For smooth data at fixed p the rotated longitude rule limits the accuracy."""
     p = 8
     s, f, U = _prolate_translation(p)
     e0 = np.abs(SingleLayer(p).on_surface(s, f)[2] - U).max() / U
-    e1 = np.abs(SingleLayer(p, rot_theta=2 * p + 2, rot_phi=4 * p + 4).on_surface(s, f)[2]
-                - U).max() / U
+    e1 = np.abs(SingleLayer(p, rot_phi=4 * p + 4).on_surface(s, f)[2] - U).max() / U
     assert e1 < e0 / 1000  # measured 5.0e-5 -> 2.8e-9
+
+
+def _rough_surface_and_traction(p, amplitude=0.1, seed=1):
+    """A sphere with a random degree-p radial perturbation and a random degree-p traction.
+
+    Both have energy up to degree ``p``, like a deformed membrane at its
+    resolution limit (the smooth test data above have decaying spectra).
+    """
+    rng = np.random.default_rng(seed)
+    sg = SphericalGrid(p)
+
+    def band_limited():
+        return sg.synthesis(sg.analysis(rng.standard_normal((sg.ntheta, sg.nphi))))
+
+    pert = band_limited()
+    X = sphere(p).grid * (1.0 + amplitude * pert / np.abs(pert).max())
+    return CapsuleSurface.from_grid(X, p), np.stack([band_limited() for _ in range(3)])
+
+
+@pytest.mark.parametrize("p", [10, 16])
+def test_default_rule_does_not_alias_rough_data(p):
+    """The default rotated rule resolves products of degree-p fields.
+
+    Against a converged rule ((6p+1) x (6p+6) nodes) the default's relative
+    error is 1.7e-4 (p = 10) and 2.3e-4 (p = 16); the old ``p + 1`` colatitude
+    nodes gave 1.4e-2 and 9.8e-3 (aliasing).  Bound 1e-3.
+    """
+    s, f = _rough_surface_and_traction(p)
+    ref = SingleLayer(p, rot_theta=6 * p + 1, rot_phi=6 * p + 6).on_surface(s, f)
+    scale = np.abs(ref).max()
+    err = np.abs(SingleLayer(p).on_surface(s, f) - ref).max() / scale
+    aliased = np.abs(SingleLayer(p, rot_theta=p + 1).on_surface(s, f) - ref).max() / scale
+    assert err < 1e-3 < aliased, (err, aliased)
 
 
 def test_off_surface_translating_sphere():
