@@ -21,6 +21,7 @@ from capsort.solvers.ggem.walls import (
     ImagePlanes,
     WallImages,
     blake_image_velocity,
+    image_planes,
     image_weight,
     wall_image_velocity,
 )
@@ -233,3 +234,50 @@ def test_image_foot_moves_continuously_round_a_convex_wall():
         radial = X * [1.0, 1.0, 0.0] / r
         off = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", n, radial), -1.0, 1.0)))
         assert off.max() < 0.5, r
+
+
+class _PlanePatch:
+    """A wall patch that is an infinite plane (``n·(x − x0) = 0``, fluid on the ``n`` side)."""
+
+    def __init__(self, normal, x0):
+        self.n, self.x0 = np.asarray(normal, float), np.asarray(x0, float)
+
+    def box_distance(self, P):
+        return np.zeros(len(P))
+
+    def smooth_query(self, P):
+        return (P - self.x0) @ self.n, np.broadcast_to(self.n, P.shape).copy()
+
+    def signed_query(self, P):
+        return (P - self.x0) @ self.n
+
+
+class _SolidBeyondY4:
+    """The solid y > 4, with the mirror depth cut down towards x = 0.6 (a wall that
+    ends there, as the straight wall ends at the diffuser): a mirror point above
+    (x, 4) lies ``(y − 4) · clip(0.6 − x, 0, 1)`` deep."""
+
+    def signed_query(self, P):
+        return -(P[:, 1] - 4.0) * np.clip(0.6 - P[:, 0], 0.0, 1.0)
+
+
+def test_merged_images_stay_continuous_when_their_heights_cross():
+    """Two patches whose planes are 23° apart (a source by the diffuser corner sees
+    both), the nearer image faded because its mirror point is shallow: moving the
+    source so that the two heights cross, the imaged fraction must not jump (the
+    old hard 'damp the farther one' order, applied before the fade, made it jump
+    by 0.31 in the device; here by 0.33); and two identical planes at equal
+    heights count once."""
+    a = np.radians(23.0)
+    patches = [_PlanePatch([0.0, -1.0, 0.0], [0.0, 4.0, 0.0]),
+               _PlanePatch([np.sin(a), -np.cos(a), 0.0], [0.0, 4.0, 0.0])]
+    x = np.linspace(-0.5, 0.8, 2601)
+    Y = np.column_stack([x, np.full_like(x, 2.6), np.zeros_like(x)])
+    planes = image_planes(patches, Y, h_full=0.5, h_max=2.0, walls=_SolidBeyondY4())
+    c = planes.fraction(len(Y))
+    h = np.stack([p.smooth_query(Y)[0] for p in patches])
+    assert np.any(np.diff(np.sign(h[0] - h[1])) != 0)  # the heights do cross
+    assert np.max(np.abs(np.diff(c))) < 5e-3
+    same = [_PlanePatch([0.0, -1.0, 0.0], [0.0, 4.0, 0.0])] * 2
+    twice = image_planes(same, Y[:1], h_full=2.0, h_max=3.0, walls=_SolidBeyondY4())
+    assert np.isclose(twice.weight.sum(), 1.0)

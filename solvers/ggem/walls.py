@@ -56,6 +56,9 @@ __all__ = ["ImagePlanes", "WallImages", "image_planes", "image_weight", "blend_w
            "blake_image_velocity", "wall_image_velocity"]
 
 SQRT_PI = np.sqrt(np.pi)
+#: Relative height difference over which the merge of two images of one source
+#: passes from "equally near" to "the farther one is damped" (:func:`image_planes`).
+MERGE_HEIGHT_BAND = 0.2
 
 
 @dataclass
@@ -168,9 +171,11 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
         degrees are one image seen from two patches (a source beyond a convex
         edge, nearest to the edge from both faces): the farther one's weight is
         multiplied by a smooth factor that is 0 below ``merge_deg[0]`` and 1
-        beyond ``merge_deg[1]``, so the weights stay continuous as the source
-        moves round the edge.  Images about walls facing each other (a gap)
-        are kept in full.
+        beyond ``merge_deg[1]``; which is farther is itself smooth: within a
+        relative height difference of :data:`MERGE_HEIGHT_BAND` both share the
+        damping (half each at equal heights), so the weights stay continuous
+        as the source moves round the edge.  Images about walls facing each
+        other (a gap) are kept in full.
     walls : capsort.geometry.distance.BoundaryDistance, optional
         All the walls at once, for the side of the mirror points (default: the
         nearest of the patches, slower).
@@ -190,20 +195,6 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
     h = np.concatenate([r[1] for r in rows])
     nrm = np.concatenate([r[2] for r in rows])
     w = image_weight(h, h_full, h_max)
-    # Merge duplicates: within each source, in order of height, damp an image whose
-    # normal is close to that of a nearer one.
-    order = np.lexsort((h, src))
-    src, h, nrm, w = src[order], h[order], nrm[order], w[order]
-    c0, c1 = np.cos(np.radians(merge_deg[0])), np.cos(np.radians(merge_deg[1]))
-    starts = np.r_[0, np.flatnonzero(np.diff(src)) + 1]
-    counts = np.diff(np.r_[starts, len(src)])
-    rank = np.arange(len(src)) - np.repeat(starts, counts)  # 0 for a source's nearest image
-    # image i against every nearer image j = i - lag of its source, all sources at once
-    for lag in range(1, int(counts.max())):
-        i = np.flatnonzero(rank >= lag)
-        cos = np.einsum("ij,ij->i", nrm[i - lag], nrm[i])
-        t = np.clip((cos - c1) / (c0 - c1), 0.0, 1.0)  # 1: same plane
-        w[i] *= 1.0 - t * t * (3.0 - 2.0 * t)
     # An image about a patch's edge can put its mirror point in the fluid (a source
     # by the straight wall before a diffuser, seen from the diffuser's patch): such a
     # singularity near a wall would wreck the wall data.  Fade images whose mirror
@@ -212,6 +203,33 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
     depth = -walls.signed_query(sources[src] - 2.0 * h[:, None] * nrm)
     s = np.clip((depth / h - 0.25) / 0.5, 0.0, 1.0)
     w *= s * s * (3.0 - 2.0 * s)
+    # Merge duplicates: two images of one source about near-parallel planes are one
+    # image seen from two patches; the farther one loses the part the nearer one
+    # already carries, min(w_i, w_j), times how alike the planes are.  Everything
+    # is smooth: "farther" is soft (MERGE_HEIGHT_BAND; each loses half at a tie)
+    # and the part lost is bounded by the other's weight after its fade.  With a
+    # hard order applied before the fade, the imaged fraction of a source by the
+    # diffuser corner jumped by 0.31 as two heights crossed (the nearer image was
+    # the faded one): a jump in the velocity that cut the time step.
+    order = np.lexsort((h, src))
+    src, h, nrm, w = src[order], h[order], nrm[order], w[order]
+    c0, c1 = np.cos(np.radians(merge_deg[0])), np.cos(np.radians(merge_deg[1]))
+    starts = np.r_[0, np.flatnonzero(np.diff(src)) + 1]
+    counts = np.diff(np.r_[starts, len(src)])
+    rank = np.arange(len(src)) - np.repeat(starts, counts)  # 0 for a source's nearest image
+    lost = np.zeros_like(w)
+    # image i against every image j = i - lag of its source (h_j <= h_i), all sources at once
+    for lag in range(1, int(counts.max())):
+        i = np.flatnonzero(rank >= lag)
+        j = i - lag
+        cos = np.einsum("ij,ij->i", nrm[j], nrm[i])
+        t = np.clip((cos - c1) / (c0 - c1), 0.0, 1.0)  # 1: same plane
+        shared = t * t * (3.0 - 2.0 * t) * np.minimum(w[i], w[j])
+        x = np.clip((h[i] - h[j]) / (MERGE_HEIGHT_BAND * 0.5 * (h[i] + h[j])) + 0.5, 0.0, 1.0)
+        farther = x * x * (3.0 - 2.0 * x)  # how much i counts as the farther: 1/2 at a tie
+        lost[i] += shared * farther
+        lost[j] += shared * (1.0 - farther)
+    w = np.maximum(w - lost, 0.0)
     planes = ImagePlanes(src, h, nrm, w)
     keep = np.flatnonzero(w > 0)
     return planes.subset(keep)
