@@ -1,10 +1,11 @@
 """Compiled loops of the geometry layer (numba), loaded on first use.
 
-``closest_points``: the exact closest point of many points on a set of
-triangles, by Ericson's region tests (*Real-Time Collision Detection* §5.1.5),
-over every triangle whose bounding sphere reaches within the current estimate.
-``candidate_points``: each point's closest point on each of its candidate
-triangles (for blends over near-equidistant triangles).
+``closest_points``: the closest point of many points on their candidate
+triangles, by Ericson's region tests (*Real-Time Collision Detection* §5.1.5);
+``closest_on_pairs``: the same over given (point, triangle) pairs (the
+triangles a KD-tree's ball query found within reach, for exactness).
+``normal_projection``: the foot point of each point along the vertex normals
+interpolated linearly over a triangle (Newton's method from the closest point).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["candidate_points", "closest_points"]
+__all__ = ["closest_on_pairs", "closest_points", "normal_projection"]
 
 
 @njit(cache=True, error_model="numpy")
@@ -55,32 +56,24 @@ def _closest_on_triangle(px, py, pz, A, B, C, t):
 
 
 @njit(cache=True, error_model="numpy")
-def closest_points(P, A, B, C, centroid, radius, candidates, reach_k, best, Q, tri, sweep):
-    """Exact closest points of ``P`` on the triangles ``(A, B, C)``, in place.
+def closest_points(P, A, B, C, candidates, best, Q, tri):
+    """Closest points of ``P`` on their candidate triangles ``candidates`` (n, k), in place.
 
-    ``candidates`` (n, k): triangles tried first (the nearest centroids, the
-    k-th of them ``reach_k`` away).  Any closer triangle has its centroid
-    within ``best + max(radius)``; if that is inside ``reach_k`` the candidates
-    held it, else every triangle whose bounding sphere (``centroid``,
-    ``radius``) reaches within ``best`` is tried.  ``best``, ``Q`` and ``tri``
-    receive the distance, the point and the triangle's index.  ``sweep`` False:
-    the candidates only (the nearest of them, not always the nearest of all).
+    ``best``, ``Q`` and ``tri`` receive the distance, the point and the
+    triangle's index of the nearest candidate.
     """
-    r_max = 0.0
-    for t in range(radius.shape[0]):
-        r_max = max(r_max, radius[t])
     for p in range(P.shape[0]):
-        px, py, pz = P[p, 0], P[p, 1], P[p, 2]
         best[p] = np.inf
         for j in range(candidates.shape[1]):
-            _try(px, py, pz, A, B, C, candidates[p, j], best, Q, tri, p)
-        if not sweep or best[p] + r_max < reach_k[p]:
-            continue
-        for t in range(A.shape[0]):
-            dx, dy, dz = px - centroid[t, 0], py - centroid[t, 1], pz - centroid[t, 2]
-            reach = best[p] + radius[t]
-            if dx * dx + dy * dy + dz * dz <= reach * reach:
-                _try(px, py, pz, A, B, C, t, best, Q, tri, p)
+            _try(P[p, 0], P[p, 1], P[p, 2], A, B, C, candidates[p, j], best, Q, tri, p)
+
+
+@njit(cache=True, error_model="numpy")
+def closest_on_pairs(P, A, B, C, points, triangles, best, Q, tri):
+    """Update ``best``, ``Q``, ``tri`` of ``P[points[i]]`` with triangle ``triangles[i]``."""
+    for i in range(points.shape[0]):
+        p = points[i]
+        _try(P[p, 0], P[p, 1], P[p, 2], A, B, C, triangles[i], best, Q, tri, p)
 
 
 @njit(cache=True, error_model="numpy")
@@ -95,12 +88,75 @@ def _try(px, py, pz, A, B, C, t, best, Q, tri, p):
 
 
 @njit(cache=True, error_model="numpy")
-def candidate_points(P, A, B, C, candidates, dist, Q):
-    """Closest point ``Q[p, j]`` and distance ``dist[p, j]`` of ``P[p]`` on triangle ``candidates[p, j]``."""
+def normal_projection(P, A, B, C, corner_normals, candidates, Q0, d0, iterations, h_out, n_out,
+                      found):
+    """Normal projection of ``P`` onto the first candidate triangle that holds it, in place.
+
+    For triangle ``(A, B, C)`` with vertex normals ``N_A, N_B, N_C`` solve
+    ``A + u (B − A) + v (C − A) + h N(u, v) = P`` with ``N = N_A + u (N_B − N_A) +
+    v (N_C − N_A)`` by Newton's method (Cramer's rule), starting from the
+    barycentric coordinates of ``Q0`` (the closest point) in the triangle's plane
+    and ``h = d0``.  Accepted when ``u, v ≥ 0``, ``u + v ≤ 1`` (to 1e-9), ``h > 0``
+    and the residual is below ``1e-10 (1 + h)``; then ``h_out = h |N|``,
+    ``n_out = N / |N|`` and ``found`` is set.
+    """
     for p in range(P.shape[0]):
-        px, py, pz = P[p, 0], P[p, 1], P[p, 2]
+        found[p] = False
         for j in range(candidates.shape[1]):
-            qx, qy, qz = _closest_on_triangle(px, py, pz, A, B, C, candidates[p, j])
-            ex, ey, ez = px - qx, py - qy, pz - qz
-            dist[p, j] = np.sqrt(ex * ex + ey * ey + ez * ez)
-            Q[p, j, 0], Q[p, j, 1], Q[p, j, 2] = qx, qy, qz
+            t = candidates[p, j]
+            a0, a1, a2 = A[t, 0], A[t, 1], A[t, 2]
+            e10, e11, e12 = B[t, 0] - a0, B[t, 1] - a1, B[t, 2] - a2
+            e20, e21, e22 = C[t, 0] - a0, C[t, 1] - a1, C[t, 2] - a2
+            n00, n01, n02 = corner_normals[t, 0, 0], corner_normals[t, 0, 1], corner_normals[t, 0, 2]
+            m10 = corner_normals[t, 1, 0] - n00
+            m11 = corner_normals[t, 1, 1] - n01
+            m12 = corner_normals[t, 1, 2] - n02
+            m20 = corner_normals[t, 2, 0] - n00
+            m21 = corner_normals[t, 2, 1] - n01
+            m22 = corner_normals[t, 2, 2] - n02
+            # start: barycentric coordinates of Q0 in the triangle's plane
+            q0, q1, q2 = Q0[p, 0] - a0, Q0[p, 1] - a1, Q0[p, 2] - a2
+            d00 = e10 * e10 + e11 * e11 + e12 * e12
+            d01 = e10 * e20 + e11 * e21 + e12 * e22
+            d11 = e20 * e20 + e21 * e21 + e22 * e22
+            b0 = q0 * e10 + q1 * e11 + q2 * e12
+            b1 = q0 * e20 + q1 * e21 + q2 * e22
+            den = d00 * d11 - d01 * d01
+            u = (d11 * b0 - d01 * b1) / den
+            v = (d00 * b1 - d01 * b0) / den
+            h = d0[p]
+            r0 = r1 = r2 = 0.0
+            N0 = N1 = N2 = 0.0
+            for _ in range(iterations + 1):
+                N0 = n00 + u * m10 + v * m20
+                N1 = n01 + u * m11 + v * m21
+                N2 = n02 + u * m12 + v * m22
+                r0 = a0 + u * e10 + v * e20 + h * N0 - P[p, 0]
+                r1 = a1 + u * e11 + v * e21 + h * N1 - P[p, 1]
+                r2 = a2 + u * e12 + v * e22 + h * N2 - P[p, 2]
+                # Jacobian columns: d/du, d/dv, d/dh
+                j00, j10, j20 = e10 + h * m10, e11 + h * m11, e12 + h * m12
+                j01, j11, j21 = e20 + h * m20, e21 + h * m21, e22 + h * m22
+                j02, j12, j22 = N0, N1, N2
+                det = (j00 * (j11 * j22 - j12 * j21) - j01 * (j10 * j22 - j12 * j20)
+                       + j02 * (j10 * j21 - j11 * j20))
+                if det == 0.0:
+                    break
+                du = -(r0 * (j11 * j22 - j12 * j21) - j01 * (r1 * j22 - j12 * r2)
+                       + j02 * (r1 * j21 - j11 * r2)) / det
+                dv = -(j00 * (r1 * j22 - j12 * r2) - r0 * (j10 * j22 - j12 * j20)
+                       + j02 * (j10 * r2 - r1 * j20)) / det
+                dh = -(j00 * (j11 * r2 - r1 * j21) - j01 * (j10 * r2 - r1 * j20)
+                       + r0 * (j10 * j21 - j11 * j20)) / det
+                u += du
+                v += dv
+                h += dh
+            res = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+            tol = 1e-9
+            if (u >= -tol and v >= -tol and u + v <= 1.0 + tol and h > 0.0
+                    and res < 1e-10 * (1.0 + abs(h))):
+                norm = np.sqrt(N0 * N0 + N1 * N1 + N2 * N2)
+                h_out[p] = h * norm
+                n_out[p, 0], n_out[p, 1], n_out[p, 2] = N0 / norm, N1 / norm, N2 / norm
+                found[p] = True
+                break

@@ -63,7 +63,8 @@ class BoundaryDistance:
         for i in range(3):
             np.add.at(vertex_normal, tri[:, i], -0.5 * n)
         vertex_normal /= np.maximum(np.linalg.norm(vertex_normal, axis=1), 1e-300)[:, None]
-        self._corner_normals = np.stack([vertex_normal[tri[:, i]] for i in range(3)], axis=1)
+        self._corner_normals = np.ascontiguousarray(
+            np.stack([vertex_normal[tri[:, i]] for i in range(3)], axis=1))
         self.lower = np.minimum(np.minimum(self.A, self.B), self.C).min(axis=0)
         self.upper = np.maximum(np.maximum(self.A, self.B), self.C).max(axis=0)
         centroids = (self.A + self.B + self.C) / 3
@@ -71,7 +72,7 @@ class BoundaryDistance:
                         axis=0)
         self.R = float(radius.max())
         self.A, self.B, self.C = (np.ascontiguousarray(V) for V in (self.A, self.B, self.C))
-        self._centroid, self._radius = np.ascontiguousarray(centroids), radius
+        self._radius = radius
         self.tree = cKDTree(centroids)
         self.k = min(int(k), len(tri))
         # One-entry memo: within one velocity evaluation the repulsion and the
@@ -122,40 +123,14 @@ class BoundaryDistance:
         cand = self.tree.query(Q, k=min(SMOOTH_CANDIDATES, len(self._radius)))[1]
         # the nearest triangle first (the usual holder), then the nearest centroids
         cand = np.column_stack([tri, np.array(cand, dtype=np.int64).reshape(len(P), -1)])
-        hp, n_p, found = self._normal_projection(P, cand, Q, d)
+        from .compiled import normal_projection
+
+        hp, n_p, found = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.bool_)
+        normal_projection(np.ascontiguousarray(P), self.A, self.B, self.C, self._corner_normals,
+                          np.ascontiguousarray(cand), np.ascontiguousarray(Q), d,
+                          PROJECTION_ITERATIONS, hp, n_p, found)
         h[found], n[found] = hp[found], n_p[found]
         return h, n
-
-    def _normal_projection(self, P, cand, Q0, d0):
-        """Normal projection of each point onto the first candidate triangle that holds it.
-
-        Returns heights, unit normals and a mask of the points projected.
-        """
-        n_pts, k = cand.shape
-        t = cand.ravel()
-        Pk = np.repeat(P, k, axis=0)
-        V0, e1, e2 = self.A[t], self.B[t] - self.A[t], self.C[t] - self.A[t]
-        N0 = self._corner_normals[t, 0]
-        m1, m2 = self._corner_normals[t, 1] - N0, self._corner_normals[t, 2] - N0
-        # start from the closest point's barycentric coordinates on each triangle
-        lam = _barycentric(np.repeat(Q0, k, axis=0), self.A[t], self.B[t], self.C[t])
-        u, v, h = lam[:, 1], lam[:, 2], np.repeat(d0, k)
-        for _ in range(PROJECTION_ITERATIONS):
-            N = N0 + u[:, None] * m1 + v[:, None] * m2
-            F = V0 + u[:, None] * e1 + v[:, None] * e2 + h[:, None] * N - Pk
-            J = np.stack([e1 + h[:, None] * m1, e2 + h[:, None] * m2, N], axis=2)
-            step = np.linalg.solve(J, -F[:, :, None])[:, :, 0]
-            u, v, h = u + step[:, 0], v + step[:, 1], h + step[:, 2]
-        N = N0 + u[:, None] * m1 + v[:, None] * m2
-        F = V0 + u[:, None] * e1 + v[:, None] * e2 + h[:, None] * N - Pk
-        tol = 1e-9
-        ok = ((u >= -tol) & (v >= -tol) & (u + v <= 1.0 + tol) & (h > 0.0)
-              & (np.linalg.norm(F, axis=1) < 1e-10 * (1.0 + np.abs(h))))
-        ok = ok.reshape(n_pts, k)
-        found = ok.any(axis=1)
-        first = np.argmax(ok, axis=1) + k * np.arange(n_pts)
-        norm = np.linalg.norm(N[first], axis=1)
-        return h[first] * norm, N[first] / np.maximum(norm, 1e-300)[:, None], found
 
     def _closest_point_normals(self, P, Q, tri, d):
         """Height and normal from the closest point: interpolated normal, geometric off the side."""
@@ -186,20 +161,35 @@ class BoundaryDistance:
         return np.where(side < 0.0, -d, d)
 
     def _closest(self, P, sweep: bool = True):
-        """Distance, closest point and nearest triangle of each point (see ``closest_points``)."""
+        """Distance, closest point and nearest triangle of each point.
+
+        The ``k`` triangles with the nearest centroids first; any closer
+        triangle has its centroid within ``best + R`` (``R`` the largest
+        bounding radius), so where that reaches beyond the ``k``-th centroid
+        (``sweep``) the triangles a ball query finds there are tried too: every
+        distance is exact.
+        """
         if len(P) == 0:
             return np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
         dist, idx = self.tree.query(P, k=self.k)
         dist = dist.reshape(len(P), -1)
-        # a k-th centroid past the tree's end is at infinity: nothing is missed
-        reach = np.where(np.isfinite(dist[:, -1]), dist[:, -1], np.inf)
         # numba (and the yaml its configuration needs) loads on the first query
-        from .compiled import closest_points
+        from .compiled import closest_on_pairs, closest_points
 
+        P = np.ascontiguousarray(P)
         d, Q, tri = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.int64)
-        closest_points(np.ascontiguousarray(P), self.A, self.B, self.C, self._centroid,
-                       self._radius, np.ascontiguousarray(idx.reshape(len(P), -1)),
-                       np.ascontiguousarray(reach), d, Q, tri, sweep)
+        closest_points(P, self.A, self.B, self.C, np.ascontiguousarray(idx.reshape(len(P), -1)),
+                       d, Q, tri)
+        if sweep:
+            # a k-th centroid past the tree's end is at infinity: nothing is missed
+            need = np.flatnonzero(d + self.R >= dist[:, -1])
+            if need.size:
+                lists = self.tree.query_ball_point(P[need], d[need] + self.R)
+                counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=need.size)
+                if counts.sum():
+                    tris = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists])
+                    closest_on_pairs(P, self.A, self.B, self.C, np.repeat(need, counts), tris,
+                                     d, Q, tri)
         return d, Q, tri
 
     def __call__(self, points: np.ndarray) -> float:
