@@ -107,7 +107,8 @@ def normal_projection(P, A, B, C, corner_normals, candidates, Q0, d0, iterations
             a0, a1, a2 = A[t, 0], A[t, 1], A[t, 2]
             e10, e11, e12 = B[t, 0] - a0, B[t, 1] - a1, B[t, 2] - a2
             e20, e21, e22 = C[t, 0] - a0, C[t, 1] - a1, C[t, 2] - a2
-            n00, n01, n02 = corner_normals[t, 0, 0], corner_normals[t, 0, 1], corner_normals[t, 0, 2]
+            n00, n01 = corner_normals[t, 0, 0], corner_normals[t, 0, 1]
+            n02 = corner_normals[t, 0, 2]
             m10 = corner_normals[t, 1, 0] - n00
             m11 = corner_normals[t, 1, 1] - n01
             m12 = corner_normals[t, 1, 2] - n02

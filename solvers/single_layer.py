@@ -26,20 +26,21 @@ Gauss–Legendre rule in ``theta'`` times the trapezoidal rule in ``phi'``
 converges spectrally.
 
 Cost: the fields ``X`` (3 coordinates) and ``f J`` (3 components) are needed at
-every target's rotated nodes, ``N * M`` points (``N = 2 (p+1)^2``,
-``M = (2p+1)(2p+2)`` by default).  Rather than a non-uniform transform per target (DESIGN §4: 0.2 s at
-p = 16) we use that the rotated node sets of all targets on one colatitude ring
-differ only by a rotation about ``z``: node ``k`` of target ``(theta_i, phi_j)``
-has parametric position ``(theta_ik, phi_ik + phi_j)``.  Thus for each target
-ring ``i`` and rotated node ``k`` the values for all ``nphi`` targets of the ring
-form one *iso-latitude ring* at colatitude ``theta_ik`` with ``nphi`` equispaced
-pixels starting at ``phi_ik``.  All ``(p+1) M`` such rings are synthesised with
-ducc0's general ring transforms: ``alm2leg`` (Legendre sums per ring) at the
-unique colatitudes -- rotated nodes ``phi'`` and ``-phi'`` share theirs, which
-halves that part -- then ``leg2map`` (one short FFT per ring) twice, with
-``phi0`` and ``-phi0``, straight into the destination rings.  ``O(p^5)`` work
-in total, no per-target matrices, ``O(p^4)`` memory for the output only.  The
-kernel is then summed with numpy over the ``N x M`` pairs.
+every target's rotated nodes, ``N * M`` points (``N = 2 (p+1)^2``, ``M =
+(2p+1)(2p+2)`` by default). Rather than a non-uniform transform per target
+(DESIGN §4: 0.2 s at p = 16) we use that the rotated node sets of all targets
+on one colatitude ring differ only by a rotation about ``z``: node ``k`` of
+target ``(theta_i, phi_j)`` has parametric position ``(theta_ik, phi_ik +
+phi_j)``. Thus for each target ring ``i`` and rotated node ``k`` the values for
+all ``nphi`` targets of the ring form one *iso-latitude ring* at colatitude
+``theta_ik`` with ``nphi`` equispaced pixels starting at ``phi_ik``. All
+``(p+1) M`` such rings are synthesised with ducc0's general ring transforms:
+``alm2leg`` (Legendre sums per ring) at the unique colatitudes -- rotated nodes
+``phi'`` and ``-phi'`` share theirs, which halves that part -- then ``leg2map``
+(one short FFT per ring) twice, with ``phi0`` and ``-phi0``, straight into the
+destination rings. ``O(p^5)`` work in total, no per-target matrices, ``O(p^4)``
+memory for the output only. The kernel is then summed with numpy over the ``N x
+M`` pairs.
 
 The rotated rule has ``2p + 1`` Gauss–Legendre nodes in ``theta'`` (not
 ``p + 1``): the integrand ``S . f J sin(theta')`` is a product of degree-``p``
