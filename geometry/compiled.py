@@ -126,15 +126,16 @@ def normal_projection(P, A, B, C, corner_normals, candidates, Q0, d0, iterations
             u = (d11 * b0 - d01 * b1) / den
             v = (d00 * b1 - d01 * b0) / den
             h = d0[p]
-            r0 = r1 = r2 = 0.0
-            N0 = N1 = N2 = 0.0
-            for _ in range(iterations + 1):
+            r0 = r1 = r2 = N0 = N1 = N2 = 0.0
+            for it in range(iterations + 1):  # the last pass: the residual at the final iterate
                 N0 = n00 + u * m10 + v * m20
                 N1 = n01 + u * m11 + v * m21
                 N2 = n02 + u * m12 + v * m22
                 r0 = a0 + u * e10 + v * e20 + h * N0 - P[p, 0]
                 r1 = a1 + u * e11 + v * e21 + h * N1 - P[p, 1]
                 r2 = a2 + u * e12 + v * e22 + h * N2 - P[p, 2]
+                if it == iterations:
+                    break
                 # Jacobian columns: d/du, d/dv, d/dh
                 j00, j10, j20 = e10 + h * m10, e11 + h * m11, e12 + h * m12
                 j01, j11, j21 = e20 + h * m20, e21 + h * m21, e22 + h * m22
@@ -143,15 +144,12 @@ def normal_projection(P, A, B, C, corner_normals, candidates, Q0, d0, iterations
                        + j02 * (j10 * j21 - j11 * j20))
                 if det == 0.0:
                     break
-                du = -(r0 * (j11 * j22 - j12 * j21) - j01 * (r1 * j22 - j12 * r2)
-                       + j02 * (r1 * j21 - j11 * r2)) / det
-                dv = -(j00 * (r1 * j22 - j12 * r2) - r0 * (j10 * j22 - j12 * j20)
-                       + j02 * (j10 * r2 - r1 * j20)) / det
-                dh = -(j00 * (j11 * r2 - r1 * j21) - j01 * (j10 * r2 - r1 * j20)
-                       + r0 * (j10 * j21 - j11 * j20)) / det
-                u += du
-                v += dv
-                h += dh
+                u -= (r0 * (j11 * j22 - j12 * j21) - j01 * (r1 * j22 - j12 * r2)
+                      + j02 * (r1 * j21 - j11 * r2)) / det
+                v -= (j00 * (r1 * j22 - j12 * r2) - r0 * (j10 * j22 - j12 * j20)
+                      + j02 * (j10 * r2 - r1 * j20)) / det
+                h -= (j00 * (j11 * r2 - r1 * j21) - j01 * (j10 * r2 - r1 * j20)
+                      + r0 * (j10 * j21 - j11 * j20)) / det
             res = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
             tol = 1e-9
             if (u >= -tol and v >= -tol and u + v <= 1.0 + tol and h > 0.0

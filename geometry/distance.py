@@ -72,7 +72,6 @@ class BoundaryDistance:
                         axis=0)
         self.R = float(radius.max())
         self.A, self.B, self.C = (np.ascontiguousarray(V) for V in (self.A, self.B, self.C))
-        self._radius = radius
         self.tree = cKDTree(centroids)
         self.k = min(int(k), len(tri))
         # One-entry memo: within one velocity evaluation the repulsion and the
@@ -119,17 +118,17 @@ class BoundaryDistance:
         d, Q, tri = self._closest(P)
         if len(P) == 0:
             return d, Q
-        h, n = self._closest_point_normals(P, Q, tri, d)
-        cand = self.tree.query(Q, k=min(SMOOTH_CANDIDATES, len(self._radius)))[1]
+        cand = self.tree.query(Q, k=min(SMOOTH_CANDIDATES, len(self.A)))[1]
         # the nearest triangle first (the usual holder), then the nearest centroids
         cand = np.column_stack([tri, np.array(cand, dtype=np.int64).reshape(len(P), -1)])
         from .compiled import normal_projection
 
-        hp, n_p, found = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.bool_)
+        h, n, found = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.bool_)
         normal_projection(np.ascontiguousarray(P), self.A, self.B, self.C, self._corner_normals,
                           np.ascontiguousarray(cand), np.ascontiguousarray(Q), d,
-                          PROJECTION_ITERATIONS, hp, n_p, found)
-        h[found], n[found] = hp[found], n_p[found]
+                          PROJECTION_ITERATIONS, h, n, found)
+        side = np.flatnonzero(~found)  # off to the side of the patch: the closest point
+        h[side], n[side] = self._closest_point_normals(P[side], Q[side], tri[side], d[side])
         return h, n
 
     def _closest_point_normals(self, P, Q, tri, d):

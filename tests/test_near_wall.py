@@ -248,9 +248,6 @@ class _PlanePatch:
     def smooth_query(self, P):
         return (P - self.x0) @ self.n, np.broadcast_to(self.n, P.shape).copy()
 
-    def signed_query(self, P):
-        return (P - self.x0) @ self.n
-
 
 class _SolidBeyondY4:
     """The solid y > 4, with the mirror depth cut down towards x = 0.6 (a wall that
