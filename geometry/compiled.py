@@ -1,9 +1,8 @@
 """Compiled loops of the geometry layer (numba), loaded on first use.
 
-``closest_points``: the closest point of many points on their candidate
-triangles, by Ericson's region tests (*Real-Time Collision Detection* §5.1.5);
-``closest_on_pairs``: the same over given (point, triangle) pairs (the
-triangles a KD-tree's ball query found within reach, for exactness).
+``build_bvh`` / ``bvh_closest``: a bounding-volume hierarchy over triangles and the
+exact closest point of many points on them, by Ericson's region tests
+(*Real-Time Collision Detection* §5.1.5), pruned by the boxes;
 ``normal_projection``: the foot point of each point along the vertex normals
 interpolated linearly over a triangle (Newton's method from the closest point).
 """
@@ -13,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["closest_on_pairs", "closest_points", "normal_projection"]
+__all__ = ["build_bvh", "bvh_closest", "normal_projection"]
 
 
 @njit(cache=True, error_model="numpy")
@@ -53,27 +52,6 @@ def _closest_on_triangle(px, py, pz, A, B, C, t):
     den = 1.0 / (va + vb + vc)
     v, w = vb * den, vc * den
     return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w
-
-
-@njit(cache=True, error_model="numpy")
-def closest_points(P, A, B, C, candidates, best, Q, tri):
-    """Closest points of ``P`` on their candidate triangles ``candidates`` (n, k), in place.
-
-    ``best``, ``Q`` and ``tri`` receive the distance, the point and the
-    triangle's index of the nearest candidate.
-    """
-    for p in range(P.shape[0]):
-        best[p] = np.inf
-        for j in range(candidates.shape[1]):
-            _try(P[p, 0], P[p, 1], P[p, 2], A, B, C, candidates[p, j], best, Q, tri, p)
-
-
-@njit(cache=True, error_model="numpy")
-def closest_on_pairs(P, A, B, C, points, triangles, best, Q, tri):
-    """Update ``best``, ``Q``, ``tri`` of ``P[points[i]]`` with triangle ``triangles[i]``."""
-    for i in range(points.shape[0]):
-        p = points[i]
-        _try(P[p, 0], P[p, 1], P[p, 2], A, B, C, triangles[i], best, Q, tri, p)
 
 
 @njit(cache=True, error_model="numpy")
@@ -159,3 +137,112 @@ def normal_projection(P, A, B, C, corner_normals, candidates, Q0, d0, iterations
                 n_out[p, 0], n_out[p, 1], n_out[p, 2] = N0 / norm, N1 / norm, N2 / norm
                 found[p] = True
                 break
+
+
+#: Triangles per leaf of the bounding-volume hierarchy.
+LEAF_SIZE = 4
+
+
+@njit(cache=True)
+def build_bvh(A, B, C):
+    """Bounding-volume hierarchy (axis-aligned boxes) over triangles, built top-down.
+
+    Each node's triangles are split at the median centroid along the longest
+    axis of their centroids' box, down to :data:`LEAF_SIZE` triangles a leaf.
+
+    Returns
+    -------
+    lo, hi : (m, 3) arrays
+        The nodes' boxes.
+    child : (m, 2) int array
+        Children of an inner node, ``-1`` at a leaf.
+    span : (m, 2) int array
+        ``order[span[i, 0]:span[i, 1]]`` are the triangles under node ``i``.
+    order : (n,) int array
+        Triangle indices, grouped by leaf.
+    """
+    n = A.shape[0]
+    tlo = np.minimum(np.minimum(A, B), C)
+    thi = np.maximum(np.maximum(A, B), C)
+    cen = (A + B + C) / 3.0
+    order = np.arange(n)
+    cap = 2 * n + 1
+    lo = np.empty((cap, 3))
+    hi = np.empty((cap, 3))
+    child = np.full((cap, 2), -1, dtype=np.int64)
+    span = np.empty((cap, 2), dtype=np.int64)
+    span[0, 0], span[0, 1] = 0, n
+    m = 1
+    stack = np.empty(cap, dtype=np.int64)
+    stack[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        s, e = span[node, 0], span[node, 1]
+        for a in range(3):
+            lo[node, a] = np.inf
+            hi[node, a] = -np.inf
+        clo = np.full(3, np.inf)
+        chi = np.full(3, -np.inf)
+        for i in range(s, e):
+            t = order[i]
+            for a in range(3):
+                lo[node, a] = min(lo[node, a], tlo[t, a])
+                hi[node, a] = max(hi[node, a], thi[t, a])
+                clo[a] = min(clo[a], cen[t, a])
+                chi[a] = max(chi[a], cen[t, a])
+        if e - s <= LEAF_SIZE:
+            continue
+        axis = int(np.argmax(chi - clo))
+        seg = order[s:e]
+        seg = seg[np.argsort(cen[seg, axis])]
+        order[s:e] = seg
+        mid = (s + e) // 2
+        for k, (a0, a1) in enumerate(((s, mid), (mid, e))):
+            span[m, 0], span[m, 1] = a0, a1
+            child[node, k] = m
+            stack[top] = m
+            top += 1
+            m += 1
+    return lo[:m].copy(), hi[:m].copy(), child[:m].copy(), span[:m].copy(), order
+
+
+@njit(cache=True, error_model="numpy")
+def _box_distance2(px, py, pz, lo, hi, i):
+    gx = max(lo[i, 0] - px, 0.0) + max(px - hi[i, 0], 0.0)
+    gy = max(lo[i, 1] - py, 0.0) + max(py - hi[i, 1], 0.0)
+    gz = max(lo[i, 2] - pz, 0.0) + max(pz - hi[i, 2], 0.0)
+    return gx * gx + gy * gy + gz * gz
+
+
+@njit(cache=True, error_model="numpy")
+def bvh_closest(P, A, B, C, lo, hi, child, span, order, best, Q, tri):
+    """Exact closest point of each point on the triangles of a hierarchy, in place.
+
+    Depth-first, the nearer child first; a node is skipped when its box is
+    no nearer than the best distance so far, so every triangle that could be
+    nearer is tried.
+    """
+    stack = np.empty(2 * lo.shape[0] + 2, dtype=np.int64)
+    for p in range(P.shape[0]):
+        px, py, pz = P[p, 0], P[p, 1], P[p, 2]
+        best[p] = np.inf
+        stack[0] = 0
+        top = 1
+        while top > 0:
+            top -= 1
+            node = stack[top]
+            if _box_distance2(px, py, pz, lo, hi, node) >= best[p] * best[p]:
+                continue
+            c0 = child[node, 0]
+            if c0 < 0:
+                for i in range(span[node, 0], span[node, 1]):
+                    _try(px, py, pz, A, B, C, order[i], best, Q, tri, p)
+                continue
+            c1 = child[node, 1]
+            if _box_distance2(px, py, pz, lo, hi, c0) < _box_distance2(px, py, pz, lo, hi, c1):
+                c0, c1 = c1, c0
+            stack[top] = c0  # the farther one, popped last
+            stack[top + 1] = c1
+            top += 2

@@ -1,9 +1,15 @@
 """Exact distance from points to a mesh's boundary triangles (e.g. the no-slip walls).
 
-A compiled loop (numba) tries the triangles with the nearest centroids first
-(KD-tree), then every triangle whose bounding sphere reaches within that
-estimate, so every distance is exact (the closest point on a triangle by
-Ericson's region tests, *Real-Time Collision Detection* §5.1.5).
+A bounding-volume hierarchy of the triangles (axis-aligned boxes, median
+splits) is searched by a compiled loop (numba), nearer boxes first and any
+box no nearer than the best so far skipped, so every distance is exact (the
+closest point on a triangle by Ericson's region tests, *Real-Time Collision
+Detection* §5.1.5) and the cost is logarithmic whatever the grading of the
+mesh.  A KD-tree over the centroids with a ball query of the largest
+triangle's radius did the same before at 10-40 µs a point where sizes differ
+(the device's walls, 0.5 to 1.6): the ball caught the many small triangles
+for the sake of the few large ones; a uniform grid of cells was as slow on a
+strongly graded mesh (a box 400 a wide refined to 0.3 under a capsule).
 """
 
 from __future__ import annotations
@@ -40,9 +46,6 @@ class BoundaryDistance:
         Boundary group (default ``wall``).
     triangles : (n, 3) int array, optional
         Use these triangles instead of the group's (e.g. one of :func:`smooth_patches`).
-    k : int
-        Candidate triangles per point tried first (nearest centroids); when
-        they cannot hold the nearest one, every triangle in reach is tried.
 
     Attributes
     ----------
@@ -52,7 +55,7 @@ class BoundaryDistance:
         :class:`capsort.geometry.mesh.DomainMesh`), for :meth:`signed_query`.
     """
 
-    def __init__(self, mesh, group: str = "wall", k: int = 24, triangles=None):
+    def __init__(self, mesh, group: str = "wall", triangles=None):
         tri = mesh.boundaries[group] if triangles is None else np.asarray(triangles)
         self.A, self.B, self.C = (mesh.points[tri[:, i]] for i in range(3))
         # the mesh orders boundary triangles with outward right-hand normals
@@ -68,12 +71,11 @@ class BoundaryDistance:
         self.lower = np.minimum(np.minimum(self.A, self.B), self.C).min(axis=0)
         self.upper = np.maximum(np.maximum(self.A, self.B), self.C).max(axis=0)
         centroids = (self.A + self.B + self.C) / 3
-        radius = np.max([np.linalg.norm(V - centroids, axis=1) for V in (self.A, self.B, self.C)],
-                        axis=0)
-        self.R = float(radius.max())
         self.A, self.B, self.C = (np.ascontiguousarray(V) for V in (self.A, self.B, self.C))
-        self.tree = cKDTree(centroids)
-        self.k = min(int(k), len(tri))
+        self.tree = cKDTree(centroids)  # the normal projection's candidates
+        from .compiled import build_bvh  # numba loads on first use
+
+        self._bvh = build_bvh(self.A, self.B, self.C)
         # One-entry memo: within one velocity evaluation the repulsion and the
         # contact limiter ask for the same nodes (as distinct arrays).
         self._memo: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -145,50 +147,25 @@ class BoundaryDistance:
         n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
         return np.einsum("ij,ij->i", P - Q, n), n
 
-    def signed_query(self, points: np.ndarray, exact: bool = False) -> np.ndarray:
+    def signed_query(self, points: np.ndarray) -> np.ndarray:
         """Signed distance ``(n,)`` to the nearest triangle: > 0 on the fluid side.
 
         The side is that of the nearest triangle's plane, which is exact where the
-        closest point is inside a triangle and a fair guess at an edge.  Not
-        ``exact``: the nearest of the ``k`` candidate triangles only (a distance
-        that can be too large where triangles differ much in size; the side is
-        right unless a wall thinner than the distance lies between).
+        closest point is inside a triangle and a fair guess at an edge.
         """
         P = np.atleast_2d(np.asarray(points, dtype=float))
-        d, Q, tri = self._closest(P, sweep=exact)
+        d, Q, tri = self._closest(P)
         side = np.einsum("ij,ij->i", P - Q, self.fluid_normal[tri])
         return np.where(side < 0.0, -d, d)
 
-    def _closest(self, P, sweep: bool = True):
-        """Distance, closest point and nearest triangle of each point.
-
-        The ``k`` triangles with the nearest centroids first; any closer
-        triangle has its centroid within ``best + R`` (``R`` the largest
-        bounding radius), so where that reaches beyond the ``k``-th centroid
-        (``sweep``) the triangles a ball query finds there are tried too: every
-        distance is exact.
-        """
-        if len(P) == 0:
-            return np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-        dist, idx = self.tree.query(P, k=self.k)
-        dist = dist.reshape(len(P), -1)
-        # numba (and the yaml its configuration needs) loads on the first query
-        from .compiled import closest_on_pairs, closest_points
-
-        P = np.ascontiguousarray(P)
+    def _closest(self, P):
+        """Distance, closest point and nearest triangle of each point (exact)."""
+        P = np.ascontiguousarray(np.atleast_2d(np.asarray(P, dtype=float)))
         d, Q, tri = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.int64)
-        closest_points(P, self.A, self.B, self.C, np.ascontiguousarray(idx.reshape(len(P), -1)),
-                       d, Q, tri)
-        if sweep:
-            # a k-th centroid past the tree's end is at infinity: nothing is missed
-            need = np.flatnonzero(d + self.R >= dist[:, -1])
-            if need.size:
-                lists = self.tree.query_ball_point(P[need], d[need] + self.R)
-                counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=need.size)
-                if counts.sum():
-                    tris = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists])
-                    closest_on_pairs(P, self.A, self.B, self.C, np.repeat(need, counts), tris,
-                                     d, Q, tri)
+        if len(P):
+            from .compiled import bvh_closest
+
+            bvh_closest(P, self.A, self.B, self.C, *self._bvh, d, Q, tri)
         return d, Q, tri
 
     def __call__(self, points: np.ndarray) -> float:

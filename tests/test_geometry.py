@@ -481,6 +481,48 @@ def test_load_mesh_file_errors(tmp_path):
         load_mesh_file(garbage)
 
 
+def _segment_distance(P, A, B):
+    """Distance from points (n, 3) to the segments A-B (m, 3): (n, m)."""
+    AB = B - A
+    t = np.einsum("nmk,mk->nm", P[:, None, :] - A[None], AB) / np.einsum("mk,mk->m", AB, AB)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(P[:, None, :] - (A[None] + t[..., None] * AB[None]), axis=2)
+
+
+def _brute_force_distance(P, A, B, C):
+    """Distance to triangles by the plane where the foot is inside, else the edges."""
+    n = np.cross(B - A, C - A)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    h = np.einsum("nmk,mk->nm", P[:, None, :] - A[None], n)
+    foot = P[:, None, :] - h[..., None] * n[None]
+    inside = np.ones(h.shape, dtype=bool)
+    for U, V in ((A, B), (B, C), (C, A)):  # foot on the inner side of each edge
+        inside &= np.einsum("nmk,mk->nm", np.cross(V - U, foot - U[None]), n) >= 0.0
+    edge = np.minimum(np.minimum(_segment_distance(P, A, B), _segment_distance(P, B, C)),
+                      _segment_distance(P, C, A))
+    return np.where(inside, np.minimum(np.abs(h), edge), edge).min(axis=1)
+
+
+def test_boundary_distance_equals_brute_force_on_the_device_walls():
+    """Walls of graded size (0.5 to 1.2): the cell search equals a sweep over every triangle.
+
+    Points in the fluid, inside the obstacle (mirror points) and outside the
+    device's bounding box, so that every branch of the shell search is taken.
+    """
+    from capsort.geometry.distance import BoundaryDistance
+
+    mesh = build_device(**COARSE)
+    walls = BoundaryDistance(mesh)
+    rng = np.random.default_rng(3)
+    lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
+    P = rng.uniform(lo - 1.5, hi + 1.5, size=(400, 3))
+    tri = mesh.boundaries["wall"]
+    A, B, C = (mesh.points[tri[:, i]] for i in range(3))
+    exact = np.concatenate([_brute_force_distance(chunk, A, B, C)
+                            for chunk in np.array_split(P, 8)])
+    assert np.max(np.abs(walls.query(P)[0] - exact)) < 1e-12
+
+
 def test_boundary_distance_is_exact_near_walls():
     """Distance to the walls of a box vs the analytic distance (any point within 0.5)."""
     from capsort.geometry.distance import BoundaryDistance
@@ -492,8 +534,7 @@ def test_boundary_distance_is_exact_near_walls():
     exact = faces.min(axis=0)
     d, n = BoundaryDistance(mesh).query(P)
     near = exact < 0.5
-    assert np.max(np.abs(d[near] - exact[near])) < 1e-12
-    assert np.all(d >= exact - 1e-12)  # farther points: an upper bound
+    assert np.max(np.abs(d - exact)) < 1e-12  # every point, near the walls or not
     # the unit vector points from the wall into the domain
     k = np.argmin(faces, axis=0)
     inward = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])[k]

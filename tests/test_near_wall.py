@@ -278,3 +278,60 @@ def test_merged_images_stay_continuous_when_their_heights_cross():
     same = [_PlanePatch([0.0, -1.0, 0.0], [0.0, 4.0, 0.0])] * 2
     twice = image_planes(same, Y[:1], h_full=2.0, h_max=3.0, walls=_SolidBeyondY4())
     assert np.isclose(twice.weight.sum(), 1.0)
+
+
+def test_near_wall_levels_are_a_partition_of_unity():
+    """The level weights of the near-wall quadrature sum to 1 at every source height and
+    are never negative (4 levels, heights from far below the finest to beyond the coarsest)."""
+    from capsort.solvers.ggem.surface import _level_weight
+
+    H = [0.2, 0.1, 0.05, 0.025]  # finest height served by each level (factor 2 apart)
+    h = np.geomspace(1e-4, 2.0, 400)
+    w = np.array([_level_weight(h, H[k], H[k - 1] if k else None, k == len(H) - 1)
+                  for k in range(len(H))])
+    assert np.all(w >= -1e-15)
+    np.testing.assert_allclose(w.sum(axis=0), 1.0, atol=1e-14)
+    assert np.all(w[0][h >= 2 * H[0]] == 1.0) and np.all(w[-1][h <= H[-1]] == 1.0)
+
+
+def test_near_wall_levels_match_a_uniformly_fine_grid(wall_box):
+    """A sphere 0.03 above the box's floor with a smooth traction: the multi-level
+    near-wall quadrature (sources by height, ``contact_spacing`` 1/3) gives the same
+    pair-blended sums ``Σ_j B(r) F_j / r`` at the wall DOFs under the sphere as every
+    node of a uniform degree-640 grid closer than ρ (spacing 0.005, a sixth of the gap).
+    Measured 9e-5 relative (max over DOFs) with 100k sources against 255k; tolerance
+    2e-3, the quadrature error of ``1/r`` at three spacings' distance."""
+    from capsort.geometry.surface import sphere
+    from capsort.solvers.ggem.surface import SurfaceGGEM
+    from capsort.solvers.ggem.walls import blend_weight
+    from capsort.solvers.single_layer import SingleLayer
+
+    op, h, patches = wall_box
+    alpha = default_alpha(h)
+    solver = GGEMSolver(op, alpha, 3.0 / alpha, images=WallImages(patches, h_max=3.0 * h))
+    p = 10
+    flow = SurfaceGGEM(solver, SingleLayer(p), contact_spacing=1.0 / 3.0, max_degree=640)
+    surf = sphere(p, center=(0.1, -0.05, 1.03))
+    th = surf.sgrid.theta_grid()
+    ph = surf.sgrid.phi_grid()
+    traction = np.stack([np.cos(th) * np.sin(ph), np.sin(th) + 0.3, np.cos(2 * th)])
+    traction = np.broadcast_to(traction, (3,) + surf.grid.shape[1:]).copy()
+    near = flow.sources(surf, traction, flow.source_degree)
+    fine = flow.contact_sources(surf, traction, near)
+    assert flow.fine_degrees[-1] == 640
+    rho = flow.blend
+    Y, w, f = surf.quadrature(640, traction)
+    d = solver.images.walls.query(Y)[0]
+    keep = d < rho
+    ref_pts, ref_F = Y[keep], f.T[keep] * w[keep, None]
+    wall = solver.wall_points
+    under = wall[np.linalg.norm(wall[:, :2] - [0.1, -0.05], axis=1) < 0.6]
+    under = under[under[:, 2] < 1e-9]
+
+    def blended_sum(P, F):
+        r = np.linalg.norm(under[:, None, :] - P[None], axis=2)
+        return np.einsum("nm,mk->nk", blend_weight(r, rho) / r, F)
+
+    ref = blended_sum(ref_pts, ref_F)
+    err = np.abs(blended_sum(fine.points, fine.forces) - ref).max() / np.abs(ref).max()
+    assert err < 2e-3, err

@@ -42,7 +42,7 @@ from capsort.geometry.surface import SphericalGrid
 from ..surface_flow import SurfaceVelocity
 from .hybrid import PointForces
 from .kernels import global_free_velocity
-from .walls import Blend, wall_image_velocity
+from .walls import Blend, blend_weight, wall_image_velocity
 
 __all__ = ["SurfaceGGEM", "NEAR_WALL_SPACINGS"]
 
@@ -76,9 +76,10 @@ class SurfaceGGEM:
         where that grid's quadrature of a kernel singular at distance ``d``
         stops being accurate), the short range of the pairs closer than ``ρ``
         (wall data: source to wall DOF; images: membrane node to mirror point)
-        is taken from a finer grid of spacing ``contact_spacing × d_min``,
+        is taken from finer grids, a source at height ``h`` from one of
+        spacing at most ``contact_spacing × h`` (:meth:`contact_sources`),
         blended smoothly with the 2p grid (a partition of unity in the pair
-        distance).  The finer grid's degree is capped at ``max_degree``.
+        distance).  The finest grid's degree is at most ``max_degree``.
 
     Attributes
     ----------
@@ -88,13 +89,13 @@ class SurfaceGGEM:
         ``wall_data``, ``assembly``, ``solve``, ``evaluate``.
     calls : int
     fine_degrees : list of int
-        The fine grid's degree at each call that used one.
+        The finest near-wall level's degree at each call that used one.
     """
 
     def __init__(self, solver, single_layer, background=None, source_degree: int | None = None,
                  smooth_degree: int | None = None,
                  near_wall_spacings: float = NEAR_WALL_SPACINGS, contact_spacing: float = 1.0,
-                 max_degree: int = 192):
+                 max_degree: int = 256):
         self.solver = solver
         self.sl = single_layer
         self.background = None if background is None else np.asarray(background, dtype=float)
@@ -108,7 +109,6 @@ class SurfaceGGEM:
                                          "wall_data", "assembly", "solve", "evaluate")}
         self.calls = 0
         self.fine_degrees: list[int] = []
-        self._q_fine: int | None = None
 
     @property
     def alpha(self) -> float:
@@ -125,45 +125,61 @@ class SurfaceGGEM:
         return self.solver.point_forces(Y, F)
 
     def contact_sources(self, surf, traction: np.ndarray, near: PointForces) -> PointForces | None:
-        """The fine near-wall quadrature (sources within ``ρ`` of a wall), or None if not needed.
+        """The near-wall quadrature: finer grids by source height, or None if not needed.
 
-        Only the part of the fine grid near the walls is kept: a fine node is a
-        candidate when the 2p node closest to it in parameter space is within
-        ``ρ`` plus two 2p spacings of a wall, and is kept when its own distance
-        is below ``ρ``.
+        Every pair that involves a wall (a source and a wall DOF, or a membrane
+        node and a source's mirror point) is at least as far apart as the source
+        is from the wall, ``h``, so a source needs a grid spacing of
+        ``contact_spacing × h``, not of the smallest gap.  The levels are the 2p
+        grid and its refinements by factors of 2 up to ``max_degree``
+        (:meth:`contact_levels`); a partition of unity in ``h`` gives each
+        source to the coarsest levels fine enough for it, blended over a factor
+        of 2 in ``h`` where both are; the weights are folded into the point
+        forces, which are linear in everything downstream.  A grid uniformly as
+        fine as the smallest gap did the same with ~10× the sources on a
+        capsule flattened on the obstacle (and changed degree in steps as the
+        gap closed).  Of each finer level only the nodes whose parent on the
+        coarser level is within reach are located, and only sources closer to
+        a wall than the pair blend ``ρ`` are kept (the rest have no pair
+        closer than ``ρ``).
         """
         images = self.solver.images
-        node_height = near.planes.min_height(len(near.points))
-        d_min = float(np.min(node_height))
-        if images is None or d_min >= self.blend:
+        if images is None:
             return None
-        q = self._fine_degree(np.pi / (self.contact_spacing * max(d_min, 1e-3)))
-        Y, w, f = surf.quadrature(q, traction)
-        parent = _parametric_parent(self.source_degree, q)
-        margin = 2.0 * np.pi / self.source_degree * 1.5
-        cand = np.flatnonzero(node_height[parent] < self.blend + margin)
-        d, _ = images.walls.query(Y[cand])
-        keep = cand[d < self.blend]
-        return self.solver.point_forces(Y[keep], f.T[keep] * w[keep, None])
+        levels = self.contact_levels
+        heights = [np.pi / (self.contact_spacing * q) for q in levels]  # H_k: finest h served
+        d = images.walls.query(near.points)[0]
+        if len(levels) == 1 or float(np.min(d)) >= 2.0 * heights[0]:
+            return None  # the 2p grid alone is fine enough for every source
+        Y, F = [], []
+        points, forces = near.points, near.forces
+        for k, q in enumerate(levels):
+            if k > 0:
+                parent = _parametric_parent(levels[k - 1], q)
+                reach = 4.0 * heights[k] + 3.0 * np.pi / levels[k - 1]
+                cand = np.flatnonzero(d[parent] < reach)
+                if cand.size == 0:
+                    break
+                points, w, f = surf.quadrature(q, traction)
+                forces = f.T * w[:, None]
+                d = np.full(len(w), np.inf)
+                d[cand] = images.walls.query(points[cand])[0]
+            finest = k == len(levels) - 1
+            weight = _level_weight(d, heights[k], heights[k - 1] if k else None, finest)
+            keep = np.flatnonzero((weight > 0.0) & (d < self.blend))
+            Y.append(points[keep])
+            F.append(forces[keep] * weight[keep, None])
+            finest_used = q
+        self.fine_degrees.append(finest_used)
+        return self.solver.point_forces(np.vstack(Y), np.vstack(F))
 
-    def _fine_degree(self, wanted: float) -> int:
-        """The fine grid's degree for a wanted one: steps of 25 %, kept while it suffices.
-
-        Each change of the degree changes the velocity by the difference of two
-        quadratures; a degree that followed the gap in steps of 4 did so several
-        times within one time step as a capsule closed on a wall, and the error
-        estimate cut the step.  So the degree moves on a ladder ``2p · 1.25^k``
-        (multiples of 4), up as soon as the wanted degree exceeds it and down
-        only once it falls below ``1/1.5`` of it.
-        """
-        q = self._q_fine
-        if q is None or wanted > q or wanted < q / 1.5:
-            q = self.source_degree
-            while q < wanted and q < self.max_degree:
-                q = int(np.ceil(q * 1.25 / 4.0)) * 4
-            q = self._q_fine = min(q, self.max_degree)
-        self.fine_degrees.append(q)
-        return q
+    @property
+    def contact_levels(self) -> list[int]:
+        """Degrees of the near-wall levels: ``2p · 2^k`` up to ``max_degree``."""
+        levels = [self.source_degree]
+        while 2 * levels[-1] <= self.max_degree:
+            levels.append(2 * levels[-1])
+        return levels
 
     def velocity(self, surf, traction: np.ndarray) -> SurfaceVelocity:
         """``background + u_d`` at the nodes of ``surf`` for the traction ``f`` (``μU/a``)."""
@@ -229,6 +245,22 @@ def _image_only(solver, pf: PointForces, points, cutoff=None, pair_weight=None):
     return wall_image_velocity(pf.points, pf.forces, pf.planes, points,
                                np.inf if cutoff is None else cutoff, solver.mu,
                                pair_weight=pair_weight)
+
+
+def _level_weight(h, finest_h, coarser_finest_h, finest: bool) -> np.ndarray:
+    """Partition of unity over the near-wall levels, as a function of the source height.
+
+    Level ``k`` serves heights ``h >= H_k`` (``finest_h``); ``S_k(h)`` rises
+    from 0 at ``H_k`` to 1 at ``2 H_k`` (the C¹ cosine ramp of
+    :func:`blend_weight`).  The weights ``S_0``, ``S_k − S_{k−1}`` and, on the
+    finest level ``K``, ``1 − S_{K−1}`` sum to 1; each hands over to the next
+    coarser level only where both are fine enough.
+    """
+    rise = 1.0 - blend_weight(h, 2.0 * finest_h)
+    if coarser_finest_h is None:
+        return np.ones_like(h) if finest else rise
+    rise_coarser = 1.0 - blend_weight(h, 2.0 * coarser_finest_h)
+    return (1.0 if finest else rise) - rise_coarser
 
 
 _PARENTS: dict[tuple[int, int], np.ndarray] = {}
