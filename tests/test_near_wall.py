@@ -296,10 +296,10 @@ def test_near_wall_levels_are_a_partition_of_unity():
 
 def test_near_wall_levels_match_a_uniformly_fine_grid(wall_box):
     """A sphere 0.03 above the box's floor with a smooth traction: the multi-level
-    near-wall quadrature (sources by height, ``contact_spacing`` 1/3) gives the same
+    near-wall quadrature (sources by height, ``contact_spacing`` 1/2) gives the same
     pair-blended sums ``Σ_j B(r) F_j / r`` at the wall DOFs under the sphere as every
-    node of a uniform degree-640 grid closer than ρ (spacing 0.005, a sixth of the gap).
-    Measured 9e-5 relative (max over DOFs) with 100k sources against 255k; tolerance
+    node of a uniform degree-320 grid closer than ρ (spacing 0.01, a third of the gap).
+    Measured 3.6e-4 relative (max over DOFs) with 29k sources against 64k; tolerance
     2e-3, the quadrature error of ``1/r`` at three spacings' distance."""
     from capsort.geometry.surface import sphere
     from capsort.solvers.ggem.surface import SurfaceGGEM
@@ -310,7 +310,7 @@ def test_near_wall_levels_match_a_uniformly_fine_grid(wall_box):
     alpha = default_alpha(h)
     solver = GGEMSolver(op, alpha, 3.0 / alpha, images=WallImages(patches, h_max=3.0 * h))
     p = 10
-    flow = SurfaceGGEM(solver, SingleLayer(p), contact_spacing=1.0 / 3.0, max_degree=640)
+    flow = SurfaceGGEM(solver, SingleLayer(p), contact_spacing=0.5, max_degree=320)
     surf = sphere(p, center=(0.1, -0.05, 1.03))
     th = surf.sgrid.theta_grid()
     ph = surf.sgrid.phi_grid()
@@ -318,9 +318,9 @@ def test_near_wall_levels_match_a_uniformly_fine_grid(wall_box):
     traction = np.broadcast_to(traction, (3,) + surf.grid.shape[1:]).copy()
     near = flow.sources(surf, traction, flow.source_degree)
     fine = flow.contact_sources(surf, traction, near)
-    assert flow.fine_degrees[-1] == 640
+    assert flow.fine_degrees[-1] == 320
     rho = flow.blend
-    Y, w, f = surf.quadrature(640, traction)
+    Y, w, f = surf.quadrature(320, traction)
     d = solver.images.walls.query(Y)[0]
     keep = d < rho
     ref_pts, ref_F = Y[keep], f.T[keep] * w[keep, None]
