@@ -131,6 +131,7 @@ def build_device(
     h_min: float = 0.25,
     refine_halfwidth: float = 2.5,
     obstacle_offset: float = 0.0,
+    h_edge: float | None = None,
     verbose: bool = False,
 ) -> DomainMesh:
     """Tetrahedral mesh of the sorting device (duct + obstacle + diffuser).
@@ -171,6 +172,13 @@ def build_device(
         are capped at ``h_max``.
     refine_halfwidth : float
         Half-width of the refined inlet corridor (units of ``a``).
+    h_edge : float, optional
+        Element size at the obstacle's rear corners (the two edges along z where
+        its flat back meets its curved front), graded to ``h_min`` at
+        :data:`capsort.geometry.box.SIZE_GROWTH`; default ``h_min`` there.  A
+        capsule passing a corner within a fraction of ``h_min`` leaves a wall
+        remainder that varies on its distance to the corner, which the plane
+        images cannot take (no finite image system exists for a 90° wedge).
     obstacle_offset : float
         Lateral offset ``ε`` of the obstacle's centre from ``y = 0`` (a
         fabrication imperfection).  With ``ε = 0`` the half ``y >= 0`` is meshed
@@ -212,6 +220,10 @@ def build_device(
     symmetric = offset == 0.0
     if not symmetric:  # recorded only when used (plots, flow cache keys of the symmetric device)
         params["obstacle_offset"] = offset
+    if h_edge is not None:  # likewise
+        if not h_edge > 0:
+            raise ValueError(f"h_edge={h_edge} must be positive")
+        params["h_edge"] = float(h_edge)
     params["size_growth"] = SIZE_GROWTH
     z0 = -H / 2
     y_out = W / 2 + L_d * tan
@@ -273,7 +285,9 @@ def build_device(
             gmsh, obstacle_faces=obstacle_faces, W=W, H=H, L_in=L_in, r=r if has_obstacle else 0,
             tan=tan, h_min=h_min, h_max=h_max, rhw=rhw,
         )
-        set_mesh_size_options(gmsh, h_min, h_max)
+        if h_edge is not None and has_obstacle:
+            fields.append(_edge_size_field(gmsh, obstacle_faces, h_edge, h_min))
+        set_mesh_size_options(gmsh, min(h_min, h_edge or h_min), h_max)
         fmin = gmsh.model.mesh.field.add("Min")
         gmsh.model.mesh.field.setNumbers(fmin, "FieldsList", fields)
         gmsh.model.mesh.field.setAsBackgroundMesh(fmin)
@@ -317,6 +331,32 @@ def _device_size_fields(gmsh, *, obstacle_faces, W, H, L_in, r, tan, h_min, h_ma
             field.setNumber(f, key, value)
         fields.append(f)
     return fields
+
+
+def _edge_size_field(gmsh, obstacle_faces, h_edge: float, h_min: float) -> int:
+    """Size ``h_edge`` at the obstacle's rear corners (its edges along z), graded to ``h_min``.
+
+    The rear corners are the curves of the obstacle's faces that run the duct's
+    height at the obstacle's largest x (the flat back meets the curved front).
+    """
+    field = gmsh.model.mesh.field
+    curves = set()
+    for face in obstacle_faces:
+        for _, c in gmsh.model.getBoundary([(2, face)], oriented=False):
+            x0, y0, z0, x1, y1, z1 = gmsh.model.getBoundingBox(1, abs(c))
+            if abs(x1 - x0) < 1e-6 and abs(y1 - y0) < 1e-6 and z1 - z0 > 1e-6:
+                curves.add(abs(c))
+    xs = {c: gmsh.model.getBoundingBox(1, c)[0] for c in curves}
+    x_back = max(xs.values())
+    rear = sorted(c for c, x in xs.items() if abs(x - x_back) < 1e-6)
+    dist = field.add("Distance")
+    field.setNumbers(dist, "CurvesList", rear)
+    field.setNumber(dist, "Sampling", 100)
+    f = field.add("Threshold")
+    for key, value in (("InField", dist), ("SizeMin", h_edge), ("SizeMax", h_min),
+                       ("DistMin", h_edge), ("DistMax", h_edge + (h_min - h_edge) / SIZE_GROWTH)):
+        field.setNumber(f, key, value)
+    return f
 
 
 def device_volume(params: dict) -> float:

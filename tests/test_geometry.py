@@ -539,3 +539,22 @@ def test_boundary_distance_is_exact_near_walls():
     k = np.argmin(faces, axis=0)
     inward = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])[k]
     assert np.all(np.einsum("ij,ij->i", n[near], inward[near]) > 1 - 1e-9)
+
+
+def test_edge_size_refines_the_obstacles_rear_corners_only():
+    """``h_edge`` sets the wall triangles' size along the obstacle's two rear corners
+    (x = 0, y = ±2, along z) and leaves the obstacle's front at ``h_min``; without it
+    the mesh parameters (the cache key) are those of before."""
+    mesh = build_device(h_max=1.6, h_min=0.5, h_edge=0.12)
+    assert mesh.params["h_edge"] == 0.12
+    assert "h_edge" not in build_device(**COARSE).params
+    tri = mesh.boundaries["wall"]
+    P = mesh.points
+    centroid = P[tri].mean(axis=1)
+    edge = np.linalg.norm(P[tri[:, 1]] - P[tri[:, 0]], axis=1)
+    to_corner = np.hypot(centroid[:, 0], np.abs(centroid[:, 1]) - 2.0)
+    at_corner = to_corner < 0.1
+    front = (np.abs(np.hypot(centroid[:, 0], centroid[:, 1]) - 2.0) < 0.05) & (centroid[:, 0] < -1.5)
+    assert at_corner.sum() > 50
+    assert np.median(edge[at_corner]) < 1.5 * 0.12
+    assert np.median(edge[front]) > 0.6 * 0.5

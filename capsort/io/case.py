@@ -81,6 +81,8 @@ class MeshSize(_Section):
     h_max: Positive = 0.8
     h_min: Positive = 0.25
     refine_halfwidth: Positive = 2.5  # half-width of the refined corridor around y = 0
+    # device only: element size at the obstacle's rear corners, graded to h_min (null: h_min)
+    h_edge: Positive | None = None
     mirror_symmetric: bool = False  # duct only: mesh exactly symmetric about y = 0
 
 
@@ -369,6 +371,7 @@ def mesh_request(scene: Scene) -> tuple[str, dict]:
             h_max=m.h_max,
             h_min=m.h_min,
             refine_halfwidth=m.refine_halfwidth,
+            **({"h_edge": m.h_edge} if m.h_edge is not None else {}),
         )
     if scene.kind == "duct":
         return "duct", dict(
