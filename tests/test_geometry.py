@@ -554,7 +554,8 @@ def test_edge_size_refines_the_obstacles_rear_corners_only():
     edge = np.linalg.norm(P[tri[:, 1]] - P[tri[:, 0]], axis=1)
     to_corner = np.hypot(centroid[:, 0], np.abs(centroid[:, 1]) - 2.0)
     at_corner = to_corner < 0.1
-    front = (np.abs(np.hypot(centroid[:, 0], centroid[:, 1]) - 2.0) < 0.05) & (centroid[:, 0] < -1.5)
+    on_circle = np.abs(np.hypot(centroid[:, 0], centroid[:, 1]) - 2.0) < 0.05
+    front = on_circle & (centroid[:, 0] < -1.5)
     assert at_corner.sum() > 50
     assert np.median(edge[at_corner]) < 1.5 * 0.12
     assert np.median(edge[front]) > 0.6 * 0.5
