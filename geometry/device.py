@@ -132,6 +132,7 @@ def build_device(
     refine_halfwidth: float = 2.5,
     obstacle_offset: float = 0.0,
     h_edge: float | None = None,
+    edge_radius: float = 0.0,
     verbose: bool = False,
 ) -> DomainMesh:
     """Tetrahedral mesh of the sorting device (duct + obstacle + diffuser).
@@ -220,6 +221,11 @@ def build_device(
     symmetric = offset == 0.0
     if not symmetric:  # recorded only when used (plots, flow cache keys of the symmetric device)
         params["obstacle_offset"] = offset
+    edge_radius = float(edge_radius)
+    if edge_radius:  # likewise
+        if not 0.0 < edge_radius < 0.5 * min(r, r * xi):
+            raise ValueError(f"edge_radius={edge_radius} must lie in (0, radius/2)")
+        params["edge_radius"] = edge_radius
     if h_edge is not None:  # likewise
         if not h_edge > 0:
             raise ValueError(f"h_edge={h_edge} must be positive")
@@ -248,6 +254,8 @@ def build_device(
         ext = occ.extrude([(2, section)], 0, 0, H)
         volume = [t for d, t in ext if d == 3][0]
         occ.synchronize()
+        if edge_radius and has_obstacle:
+            volume = _fillet_rear_corners(gmsh, volume, r, offset, H, edge_radius)
 
         faces = _classify_faces(gmsh, x_in=-L_in, x_out=L_d, z_lo=z0, z_hi=H / 2,
                                 scale=max(W, H, L_in, L_d))
@@ -333,6 +341,23 @@ def _device_size_fields(gmsh, *, obstacle_faces, W, H, L_in, r, tan, h_min, h_ma
     return fields
 
 
+def _fillet_rear_corners(gmsh, volume: int, r: float, y0: float, H: float,
+                         radius: float) -> int:
+    """Round the obstacle's rear corners (the fluid's edges along z at x = 0, y = y0 ± r)."""
+    occ = gmsh.model.occ
+    edges = []
+    for _, c in gmsh.model.getEntities(1):
+        x0, y_lo, z0, x1, y_hi, z1 = gmsh.model.getBoundingBox(1, c)
+        if (abs(x0) < 1e-6 and abs(x1) < 1e-6 and y_hi - y_lo < 1e-6
+                and min(abs(y_lo - (y0 + r)), abs(y_lo - (y0 - r))) < 1e-6 and z1 - z0 > 0.5 * H):
+            edges.append(c)
+    if not edges:  # pragma: no cover - OCC invariant
+        raise RuntimeError("could not find the obstacle's rear corners")
+    out = occ.fillet([volume], edges, [radius])
+    occ.synchronize()
+    return [t for d, t in out if d == 3][0]
+
+
 def _edge_size_field(gmsh, obstacle_faces, h_edge: float, h_min: float) -> int:
     """Size ``h_edge`` at the obstacle's rear corners (its edges along z), graded to ``h_min``.
 
@@ -367,4 +392,6 @@ def device_volume(params: dict) -> float:
     area = W * L_in + (W + L_d * tan) * L_d  # inlet rectangle + trapezoid
     if params.get("obstacle_shape", "semicircle") != "none":
         area -= 0.5 * np.pi * params["obstacle_radius"] ** 2 * params["obstacle_stretch"]
+        # a fillet of radius ρ at a 90° corner gives the fluid ρ²(1 − π/4), two corners
+        area += 2.0 * params.get("edge_radius", 0.0) ** 2 * (1.0 - np.pi / 4.0)
     return float(area * H)

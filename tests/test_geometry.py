@@ -559,3 +559,22 @@ def test_edge_size_refines_the_obstacles_rear_corners_only():
     assert at_corner.sum() > 50
     assert np.median(edge[at_corner]) < 1.5 * 0.12
     assert np.median(edge[front]) > 0.6 * 0.5
+
+
+def test_edge_radius_rounds_the_rear_corners():
+    """``edge_radius`` fillets the obstacle's rear corners: the fluid gains
+    ``2 ρ² (1 − π/4) H`` (the mesh's volume follows the exact one as closely as the
+    sharp device's does, 2e-4 relative), and with the fillet resolved (``h_edge`` =
+    ρ/3) the curved front and the flat back are one smooth wall patch."""
+    from capsort.geometry.device import device_volume
+    from capsort.geometry.distance import smooth_patches
+
+    sharp = build_device(h_max=1.6, h_min=0.5)
+    round_ = build_device(h_max=1.6, h_min=0.5, edge_radius=0.2, h_edge=0.07)
+    assert round_.params["edge_radius"] == 0.2 and "edge_radius" not in sharp.params
+    gain = device_volume(round_.params) - device_volume(sharp.params)
+    assert gain == pytest.approx(2 * 0.2**2 * (1 - np.pi / 4) * 4.0, rel=1e-12)
+    assert round_.volume() == pytest.approx(device_volume(round_.params), rel=2e-4)
+    assert len(smooth_patches(round_)) == len(smooth_patches(sharp)) - 1
+    with pytest.raises(ValueError, match="edge_radius"):
+        build_device(**COARSE, edge_radius=1.5)

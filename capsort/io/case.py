@@ -68,6 +68,8 @@ class Obstacle(_Section):
     radius: Positive = 2.0
     stretch: Positive = 1.0  # semi-axis along x = radius * stretch (the paper's ξ)
     offset: float = 0.0  # lateral offset of the obstacle's centre from y = 0 (imperfection)
+    # radius of a fillet on the two rear corners (fabricated posts are never sharp); 0: sharp
+    edge_radius: NonNegative = 0.0
 
 
 class Diffuser(_Section):
@@ -365,6 +367,7 @@ def mesh_request(scene: Scene) -> tuple[str, dict]:
             obstacle_radius=scene.obstacle.radius,
             obstacle_stretch=scene.obstacle.stretch,
             **({"obstacle_offset": scene.obstacle.offset} if scene.obstacle.offset else {}),
+            **({"edge_radius": scene.obstacle.edge_radius} if scene.obstacle.edge_radius else {}),
             diffuser_angle_deg=scene.diffuser.angle_deg,
             diffuser_length=scene.diffuser.length,
             z_periodic=scene.z_periodic,
