@@ -136,9 +136,9 @@ class SurfaceGGEM:
         source to the coarsest levels fine enough for it, blended over a factor
         of 2 in ``h`` where both are; the weights are folded into the point
         forces, which are linear in everything downstream.  A grid uniformly as
-        fine as the smallest gap did the same with ~10× the sources on a
-        capsule flattened on the obstacle (and changed degree in steps as the
-        gap closed).  Of each finer level only the nodes whose parent on the
+        fine as the smallest gap did the same with 2–5× the sources (measured
+        on a capsule pressed on the obstacle and on a sphere over a plane), and
+        changed degree in steps as the gap closed.  Of each finer level only the nodes whose parent on the
         coarser level is within reach are located, and only sources closer to
         a wall than the pair blend ``ρ`` are kept (the rest have no pair
         closer than ``ρ``).
