@@ -138,8 +138,9 @@ class SurfaceGGEM:
         forces, which are linear in everything downstream.  A grid uniformly as
         fine as the smallest gap did the same with 2–5× the sources (measured
         on a capsule pressed on the obstacle and on a sphere over a plane), and
-        changed degree in steps as the gap closed.  Of each finer level only the nodes whose parent on the
-        coarser level is within reach are located, and only sources closer to
+        changed degree in steps as the gap closed.  Of each finer level only
+        the nodes whose parent on the coarser level is within reach are
+        located, and only sources closer to
         a wall than the pair blend ``ρ`` are kept (the rest have no pair
         closer than ``ρ``).
         """
