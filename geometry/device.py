@@ -255,7 +255,7 @@ def build_device(
         volume = [t for d, t in ext if d == 3][0]
         occ.synchronize()
         if edge_radius and has_obstacle:
-            volume = _fillet_rear_corners(gmsh, volume, r, offset, H, edge_radius)
+            volume = _fillet_rear_corners(gmsh, volume, r, offset, edge_radius)
 
         faces = _classify_faces(gmsh, x_in=-L_in, x_out=L_d, z_lo=z0, z_hi=H / 2,
                                 scale=max(W, H, L_in, L_d))
@@ -294,7 +294,7 @@ def build_device(
             tan=tan, h_min=h_min, h_max=h_max, rhw=rhw,
         )
         if h_edge is not None and has_obstacle:
-            fields.append(_edge_size_field(gmsh, obstacle_faces, h_edge, h_min))
+            fields.append(_edge_size_field(gmsh, r, offset, edge_radius, h_edge, h_min))
         set_mesh_size_options(gmsh, min(h_min, h_edge or h_min), h_max)
         fmin = gmsh.model.mesh.field.add("Min")
         gmsh.model.mesh.field.setNumbers(fmin, "FieldsList", fields)
@@ -341,41 +341,38 @@ def _device_size_fields(gmsh, *, obstacle_faces, W, H, L_in, r, tan, h_min, h_ma
     return fields
 
 
-def _fillet_rear_corners(gmsh, volume: int, r: float, y0: float, H: float,
-                         radius: float) -> int:
-    """Round the obstacle's rear corners (the fluid's edges along z at x = 0, y = y0 ± r)."""
-    occ = gmsh.model.occ
-    edges = []
+def _rear_corner_curves(gmsh, r: float, y0: float, reach: float = 0.0) -> list[int]:
+    """Curves along z at ``x = 0`` within ``reach`` of the obstacle's rear corners ``y0 ± r``.
+
+    Before a fillet these are the two corners themselves; after one of radius
+    ρ, the lines where each fillet meets the flat back (within ``reach = 2ρ``:
+    against the curved front the tangent line lies a little beyond ρ).  The bound in
+    y leaves out the back's own edge on a mirror plane and the diffuser's corners.
+    """
+    curves = []
     for _, c in gmsh.model.getEntities(1):
         x0, y_lo, z0, x1, y_hi, z1 = gmsh.model.getBoundingBox(1, c)
-        if (abs(x0) < 1e-6 and abs(x1) < 1e-6 and y_hi - y_lo < 1e-6
-                and min(abs(y_lo - (y0 + r)), abs(y_lo - (y0 - r))) < 1e-6 and z1 - z0 > 0.5 * H):
-            edges.append(c)
-    if not edges:  # pragma: no cover - OCC invariant
+        if (abs(x0) < 1e-6 and abs(x1) < 1e-6 and y_hi - y_lo < 1e-6 and z1 - z0 > 1e-6
+                and abs(abs(y_lo - y0) - r) <= reach + 1e-6):
+            curves.append(c)
+    if not curves:  # pragma: no cover - OCC invariant
         raise RuntimeError("could not find the obstacle's rear corners")
-    out = occ.fillet([volume], edges, [radius])
-    occ.synchronize()
+    return curves
+
+
+def _fillet_rear_corners(gmsh, volume: int, r: float, y0: float, radius: float) -> int:
+    """Round the obstacle's rear corners (the fluid's edges along z at x = 0, y = y0 ± r)."""
+    out = gmsh.model.occ.fillet([volume], _rear_corner_curves(gmsh, r, y0), [radius])
+    gmsh.model.occ.synchronize()
     return [t for d, t in out if d == 3][0]
 
 
-def _edge_size_field(gmsh, obstacle_faces, h_edge: float, h_min: float) -> int:
-    """Size ``h_edge`` at the obstacle's rear corners (its edges along z), graded to ``h_min``.
-
-    The rear corners are the curves of the obstacle's faces that run the duct's
-    height at the obstacle's largest x (the flat back meets the curved front).
-    """
+def _edge_size_field(gmsh, r: float, y0: float, edge_radius: float, h_edge: float,
+                     h_min: float) -> int:
+    """Size ``h_edge`` at the obstacle's rear corners (its edges along z), graded to ``h_min``."""
     field = gmsh.model.mesh.field
-    curves = set()
-    for face in obstacle_faces:
-        for _, c in gmsh.model.getBoundary([(2, face)], oriented=False):
-            x0, y0, z0, x1, y1, z1 = gmsh.model.getBoundingBox(1, abs(c))
-            if abs(x1 - x0) < 1e-6 and abs(y1 - y0) < 1e-6 and z1 - z0 > 1e-6:
-                curves.add(abs(c))
-    xs = {c: gmsh.model.getBoundingBox(1, c)[0] for c in curves}
-    x_back = max(xs.values())
-    rear = sorted(c for c, x in xs.items() if abs(x - x_back) < 1e-6)
     dist = field.add("Distance")
-    field.setNumbers(dist, "CurvesList", rear)
+    field.setNumbers(dist, "CurvesList", _rear_corner_curves(gmsh, r, y0, 2.0 * edge_radius))
     field.setNumber(dist, "Sampling", 100)
     f = field.add("Threshold")
     for key, value in (("InField", dist), ("SizeMin", h_edge), ("SizeMax", h_min),

@@ -504,11 +504,9 @@ def _brute_force_distance(P, A, B, C):
 
 
 def test_boundary_distance_equals_brute_force_on_the_device_walls():
-    """Walls of graded size (0.5 to 1.2): the cell search equals a sweep over every triangle.
-
-    Points in the fluid, inside the obstacle (mirror points) and outside the
-    device's bounding box, so that every branch of the shell search is taken.
-    """
+    """Walls of graded size (0.5 to 1.2): the hierarchy's search equals a sweep over
+    every triangle, for points in the fluid, inside the obstacle (mirror points) and
+    outside the device's bounding box."""
     from capsort.geometry.distance import BoundaryDistance
 
     mesh = build_device(**COARSE)
@@ -543,7 +541,8 @@ def test_boundary_distance_is_exact_near_walls():
 
 def test_edge_size_refines_the_obstacles_rear_corners_only():
     """``h_edge`` sets the wall triangles' size along the obstacle's two rear corners
-    (x = 0, y = ±2, along z) and leaves the obstacle's front at ``h_min``; without it
+    (x = 0, y = ±2, along z) and leaves the obstacle's front and the middle of its
+    flat back at ``h_min``; without it
     the mesh parameters (the cache key) are those of before."""
     mesh = build_device(h_max=1.6, h_min=0.5, h_edge=0.12)
     assert mesh.params["h_edge"] == 0.12
@@ -559,6 +558,9 @@ def test_edge_size_refines_the_obstacles_rear_corners_only():
     assert at_corner.sum() > 50
     assert np.median(edge[at_corner]) < 1.5 * 0.12
     assert np.median(edge[front]) > 0.6 * 0.5
+    # the flat back's middle, where the half-mesh's mirror plane cuts it, is not a corner
+    back_middle = (np.abs(centroid[:, 0]) < 1e-9) & (np.abs(centroid[:, 1]) < 0.5)
+    assert np.median(edge[back_middle]) > 0.6 * 0.5
 
 
 def test_edge_radius_rounds_the_rear_corners():
