@@ -237,6 +237,8 @@ class CapsuleProblem:
             s["spectral_radius_range"] = [min(self.stiffness.history),
                                           max(self.stiffness.history)]
         s["cost_s"] = cost
+        if getattr(self.flow, "local_alpha", None) is not None:
+            s["ggem_alpha_range"] = [float(a) for a in self.flow.alpha_range]
         s["flow_evaluations"] = int(getattr(self.flow, "calls", 0))
         return s
 

@@ -19,6 +19,7 @@ from capsort.solvers import ggem
 from capsort.solvers.elements import P2_EDGES, p2_shape, reference_barycentric, tet_quadrature
 from capsort.solvers.ggem import (
     GGEMSolver,
+    LocalAlpha,
     apply_global,
     apply_local,
     apply_oseen,
@@ -367,6 +368,38 @@ def test_coarser_quadrature_for_the_smoothed_force(wall_box):
                       solver.body_force(*coarse))
     rms, mx = _rel_errors(got, ref)
     assert mx < 1e-5, (rms, mx)
+
+
+def test_local_alpha_keeps_the_blake_error_where_the_mesh_coarsens(wall_box):
+    """A force where the box's mesh is coarse: α from the ball is too sharp there.
+
+    The source sits 2 above the wall in the box's coarse corner region (nominal
+    size 1.0 against the ball's 0.35).  With the ball's α (α h = 1/√2 there)
+    the Blake error is 5.3 % / 7.8 % rms (parallel / normal force); with
+    :class:`LocalAlpha` (weight radius 1 for a point force) α falls to 0.57×
+    and the error to 0.86 % / 1.2 %, the rule's level (the ball: 0.5 % /
+    0.65 %, :func:`test_blake_parallel_and_normal`).  Tolerances: 2.5 % (as
+    there) for the local α, and the fixed α must be at least twice worse, so
+    the test fails if α does not follow the mesh.  At the ball's centre α is
+    the ball's.
+    """
+    op, h = wall_box
+    alpha0 = ggem.default_alpha(h)
+    local = LocalAlpha(op.domain, alpha0, ggem.MESH_CUTOFF / alpha0, BALL[0], radius=1.0)
+    assert local(BALL[0]) == pytest.approx((alpha0, ggem.MESH_CUTOFF / alpha0), rel=1e-12)
+    y = np.array([[2.8, -2.8, 2.0]])
+    alpha, cutoff = local(y[0])
+    assert alpha < 0.7 * alpha0
+    pts = _ball_points(y[0], 0.3, 0.95)
+    for F in (np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])):
+        exact = blake_velocity(y, F, pts)
+        err = {}
+        for a, c in ((alpha0, ggem.MESH_CUTOFF / alpha0), (alpha, cutoff)):
+            u = GGEMSolver(op, a, c).velocity(
+                y, F, pts, boundary_velocity=lambda x, F=F: blake_velocity(y, F, x))
+            err[a] = _rel_errors(u, exact)[0]
+        print(f"local alpha F={F[0]}: fixed {err[alpha0]:.2e}, local {err[alpha]:.2e}")
+        assert err[alpha] < 2.5e-2 and err[alpha0] > 2.0 * err[alpha], (F, err)
 
 
 def test_total_velocity_independent_of_alpha(wall_box):

@@ -24,7 +24,7 @@ import numpy as np
 from capsort.geometry.device import edge_zone
 from capsort.geometry.distance import BoundaryDistance, smooth_patches
 from capsort.solvers.flow import undisturbed_flow
-from capsort.solvers.ggem import GGEMSolver, SurfaceGGEM, ggem_parameters
+from capsort.solvers.ggem import GGEMSolver, LocalAlpha, SurfaceGGEM, ggem_parameters
 from capsort.solvers.ggem.walls import WallImages
 from capsort.solvers.single_layer import SingleLayer
 
@@ -116,9 +116,12 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     center = release_center(case)
     # the corners' h_edge zone is left out of h: α must suit the elements the
     # smoothed forces meet along the whole path (h_min), not its finest spot
-    alpha, cutoff, h = ggem_parameters(mesh, nm.ggem_alpha, nm.ggem_cutoff,
-                                       *alpha_probe(scene, center),
-                                       exclude=edge_zone(mesh.params))
+    probe, exclude = alpha_probe(scene, center), edge_zone(mesh.params)
+    alpha, cutoff, h = ggem_parameters(mesh, nm.ggem_alpha, nm.ggem_cutoff, *probe,
+                                       exclude=exclude)
+    local_alpha = None
+    if nm.ggem_local_alpha and nm.ggem_alpha is None:
+        local_alpha = LocalAlpha(mesh, alpha, cutoff, probe[0], exclude=exclude)
     sl = SingleLayer(nm.degree, nthreads=nm.nthreads)
     walls = BoundaryDistance(mesh, "wall")
     images = None
@@ -126,7 +129,8 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
         patches = [BoundaryDistance(mesh, "wall", triangles=t) for t in smooth_patches(mesh)]
         images = WallImages(patches, h_max=nm.wall_image_range * h, walls=walls)
     flow = SurfaceGGEM(GGEMSolver(op, alpha, cutoff, images=images), sl,
-                       background=background.u, contact_spacing=nm.contact_spacing)
+                       background=background.u, contact_spacing=nm.contact_spacing,
+                       local_alpha=local_alpha)
     ref = reference_shape(c.shape, nm.degree, c.aspect_ratio, c.axis, center)
     _check_start(ref, flow, walls)
     repulsion = contact = None

@@ -27,11 +27,11 @@ from .kernels import (
     oseen_kernel,
     oseen_velocity,
 )
-from .parameters import MESH_CUTOFF, ggem_parameters, median_edge_length
+from .parameters import MESH_CUTOFF, LocalAlpha, ggem_parameters, median_edge_length
 from .surface import NEAR_WALL_SPACINGS, SurfaceGGEM
 
 __all__ = [
-    "GGEMParts", "GGEMSolver", "H_ALPHA_RULE", "MESH_CUTOFF", "NEAR_WALL_SPACINGS",
+    "GGEMParts", "GGEMSolver", "H_ALPHA_RULE", "LocalAlpha", "MESH_CUTOFF", "NEAR_WALL_SPACINGS",
     "SurfaceGGEM", "apply_global", "apply_local", "apply_oseen", "blake_velocity",
     "default_alpha", "default_cutoff", "gaussian", "ggem_parameters", "global_free_velocity",
     "global_kernel", "local_kernel", "local_velocity", "median_edge_length", "neighbour_pairs",

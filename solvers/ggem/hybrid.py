@@ -147,6 +147,16 @@ class GGEMSolver:
         if self._periodic:
             self._period = float(op.domain.period)
 
+    def set_alpha(self, alpha: float, cutoff: float) -> None:
+        """Change ``α`` and the cut-off between calls (the split is exact for any ``α``).
+
+        Nothing built once depends on them: the operator, the wall points and
+        the element trees stay (:class:`capsort.solvers.ggem.parameters.LocalAlpha`).
+        """
+        self.alpha, self.cutoff = float(alpha), float(cutoff)
+        if self.op is not None:
+            self.assembler.alpha, self.assembler.cutoff = self.alpha, self.cutoff
+
     # ------------------------------------------------------------- helpers
     def _wrap(self, x: np.ndarray) -> np.ndarray:
         """Map z into the period of a periodic mesh (others unchanged)."""

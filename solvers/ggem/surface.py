@@ -80,6 +80,12 @@ class SurfaceGGEM:
         ``ρ = 3 π/(2p)`` (three spacings of the 2p grid, where its quadrature
         of a kernel singular at that distance stops being accurate) from them,
         blended smoothly with the 2p grid in the pair distance.
+    max_degree : int
+        Finest near-wall level.
+    local_alpha : callable, optional
+        ``centroid -> (α, cut-off)`` set on the solver at every call
+        (:class:`capsort.solvers.ggem.parameters.LocalAlpha`); default: the
+        solver's fixed ``α``.
 
     Attributes
     ----------
@@ -90,13 +96,17 @@ class SurfaceGGEM:
     calls : int
     fine_degrees : list of int
         The finest near-wall level's degree at each call that used one.
+    alpha_range : [float, float]
+        The smallest and largest ``α`` of the calls.
     """
 
     def __init__(self, solver, single_layer, background=None, source_degree: int | None = None,
                  smooth_degree: int | None = None,
                  near_wall_spacings: float = NEAR_WALL_SPACINGS, contact_spacing: float = 1.0,
-                 max_degree: int = 256):
+                 max_degree: int = 256, local_alpha=None):
         self.solver = solver
+        self.local_alpha = local_alpha
+        self.alpha_range = [np.inf, 0.0]  # smallest and largest α used
         self.sl = single_layer
         self.background = None if background is None else np.asarray(background, dtype=float)
         self.source_degree = int(source_degree or 2 * single_layer.p)
@@ -196,6 +206,10 @@ class SurfaceGGEM:
         t = self.timings
         solver = self.solver
         X = surf.points()
+        if self.local_alpha is not None:
+            solver.set_alpha(*self.local_alpha(surf.centroid()))
+        a = self.alpha_range
+        a[0], a[1] = min(a[0], solver.alpha), max(a[1], solver.alpha)
         t0 = time.perf_counter()
         u_sl = self.sl.on_surface(surf, traction).reshape(3, -1).T
         t1 = time.perf_counter()
