@@ -28,7 +28,6 @@ from capsort.io.checkpoint import read_checkpoint
 from capsort.io.output import read_snapshots
 from capsort.io.snapshots import snapshot_coefficients
 from capsort.scenes.bounded import setup
-from capsort.solvers.ggem.kernels import global_free_velocity
 
 PARTS = ("u_inf", "u_sl", "-u_gf", "u_g", "u_img")
 
@@ -37,26 +36,12 @@ def part_fluxes(sim, state) -> dict:
     """Flux of each velocity part through the capsule of coefficients ``state``."""
     prob = sim.problem
     surf = prob.surface(state)
-    flow, solver = prob.flow, prob.flow.solver
-    f = prob.traction(surf)
-    X = surf.points()
+    flow = prob.flow
     wn = surf.normal.reshape(3, -1).T * surf.weights().ravel()[:, None]
-    near = flow.sources(surf, f, flow.source_degree)
-    smooth = flow.sources(surf, f, flow.smooth_degree)
-    fine = flow.contact_sources(surf, f, near) if near.planes is not None else None
-    dirichlet = solver.wall_data(near, coarse=smooth,
-                                 near=flow.near_wall_spacings * np.pi / flow.smooth_degree,
-                                 fine=fine, blend=flow.blend)
-    sol = solver.solve(solver.body_force(smooth), dirichlet)
-    parts = {
-        "u_inf": solver.op.evaluate(flow.background, X)[0],
-        "u_sl": flow.sl.on_surface(surf, f).reshape(3, -1).T,
-        "-u_gf": -global_free_velocity(smooth.points, solver.split_forces(smooth)[0], X,
-                                       solver.alpha),
-        "u_g": solver.op.evaluate(sol.u, X)[0],
-        "u_img": (flow._images_at_nodes(near, fine, X) if near.planes is not None
-                  else np.zeros_like(X)),
-    }
+    parts, _ = flow.parts(surf, prob.traction(surf))
+    u_inf = flow.solver.op.evaluate(flow.background, surf.points())[0]
+    parts["u_g"] = parts.pop("u_fe") - u_inf
+    parts["u_inf"] = u_inf
     volume = float(surf.volume())
     out = {k: 100.0 * float(np.sum(v * wn)) / volume for k, v in parts.items()}
     out["total"] = sum(out.values())

@@ -164,7 +164,7 @@ class Numerics(_Section):
     ggem_cutoff: Positive | None = None
     # α follows the mesh about the capsule (never sharper than at the obstacle's gap;
     # solvers.ggem.parameters.LocalAlpha); ignored with an explicit ggem_alpha
-    ggem_local_alpha: bool = False
+    ggem_local_alpha: bool = True
     solver: Literal["auto", "minres", "direct"] = "auto"
     wall_repulsion: NonNegative = 100.0  # short-range wall repulsion strength (0: off)
     wall_repulsion_range: Positive = 0.15  # its range d0 (a)

@@ -3,7 +3,8 @@
 What is built once per geometry (and cached across runs): the mesh, the
 Stokes operator with its factorisation, the undisturbed flow ``u∞``; per
 run: the GGEM solver (``α`` from the measured edge length where the capsule
-meets the walls, :func:`capsort.solvers.ggem.ggem_parameters`), the singular
+meets the walls, :func:`capsort.solvers.ggem.ggem_parameters`, lowered where
+the capsule is in coarser elements, :class:`capsort.solvers.ggem.LocalAlpha`), the singular
 quadrature of the capsule's degree, and the capsule problem whose node
 velocity is ``u = u∞ + disturbance(f/Ca + f_body)`` with the disturbance of
 :class:`capsort.solvers.ggem.SurfaceGGEM`.

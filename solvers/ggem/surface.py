@@ -202,6 +202,18 @@ class SurfaceGGEM:
 
     def velocity(self, surf, traction: np.ndarray) -> SurfaceVelocity:
         """``background + u_d`` at the nodes of ``surf`` for the traction ``f`` (``μU/a``)."""
+        parts, inside = self.parts(surf, traction)
+        u = sum(parts.values())
+        return SurfaceVelocity(u.T.reshape(surf.grid.shape), inside)
+
+    def parts(self, surf, traction: np.ndarray) -> tuple[dict, np.ndarray]:
+        """The velocity at the nodes of ``surf`` part by part, and which nodes are in the fluid.
+
+        Returns ``({"u_fe": …, "u_sl": …, "-u_gf": …, "u_img": …}, inside)``,
+        each part ``(n_nodes, 3)`` in ``U``; their sum is :meth:`velocity`.
+        ``u_fe`` is the FE field at the nodes, the background ``u∞`` included
+        (both come from one evaluation); ``u_img`` is zero without images.
+        """
         self.calls += 1
         t = self.timings
         solver = self.solver
@@ -220,7 +232,7 @@ class SurfaceGGEM:
         u_gf = global_free_velocity(smooth.points, solver.split_forces(smooth)[0], X,
                                     solver.alpha)
         t2 = time.perf_counter()
-        fine, u_img = None, 0.0
+        fine, u_img = None, np.zeros_like(X)
         if near.planes is not None:
             fine = self.contact_sources(surf, traction, near)
             u_img = self._images_at_nodes(near, fine, X)
@@ -234,15 +246,14 @@ class SurfaceGGEM:
         sol = solver.solve(load, dirichlet)
         t6 = time.perf_counter()
         dofs = sol.u if self.background is None else sol.u + self.background
-        u_g, inside = solver.op.evaluate(dofs, X)
+        u_fe, inside = solver.op.evaluate(dofs, X)
         t7 = time.perf_counter()
         for name, dt in zip(("single_layer", "global_free", "near_wall", "wall_data", "assembly",
                              "solve", "evaluate"),
                             (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5, t7 - t6),
                             strict=True):
             t[name] += dt
-        u = u_g + (u_sl - u_gf) + u_img
-        return SurfaceVelocity(u.T.reshape(surf.grid.shape), inside)
+        return {"u_fe": u_fe, "u_sl": u_sl, "-u_gf": -u_gf, "u_img": u_img}, inside
 
     def _images_at_nodes(self, near: PointForces, fine: PointForces | None, X) -> np.ndarray:
         """The images at the membrane nodes: every source from one quadrature.
