@@ -1,0 +1,67 @@
+"""The velocity of the membrane nodes nearest a wall, part by part, at a run's checkpoint.
+
+Run from the repository root on a run directory that holds a checkpoint::
+
+    OMP_NUM_THREADS=1 python benchmarks/wall_nodes.py RUN_DIR [--nodes N] [--set KEY=VALUE ...]
+
+For the ``N`` nodes nearest a wall: the gap, the position and the component
+along the nearest wall's normal (positive: away from the wall, in ``U``) of
+each part of ``u = u∞ + u_g + u_sl − u_gf + u_img``
+(:meth:`capsort.solvers.ggem.SurfaceGGEM.parts`), then the total's normal
+and tangential parts.  What it is for: telling, where a run stops at a wall,
+whether the hydrodynamics drives a node into the wall or holds it off.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+import capsort
+from capsort.geometry.distance import BoundaryDistance
+from capsort.io.checkpoint import read_checkpoint
+from capsort.scenes.bounded import setup
+
+PARTS = ("u_inf", "u_g", "u_sl", "-u_gf", "u_img")
+
+
+def node_parts(sim, state) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
+    """``(parts, X, gap, normal)`` at every node of the capsule of coefficients ``state``."""
+    prob = sim.problem
+    surf = prob.surface(state)
+    flow = prob.flow
+    X = surf.points()
+    parts, _ = flow.parts(surf, prob.traction(surf))
+    u_inf = flow.solver.op.evaluate(flow.background, X)[0]
+    parts["u_g"] = parts.pop("u_fe") - u_inf
+    parts["u_inf"] = u_inf
+    gap, normal = BoundaryDistance(flow.solver.op.domain, "wall").query(X)
+    return parts, X, gap, normal
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--nodes", type=int, default=10)
+    ap.add_argument("--set", dest="overrides", action="append", default=[])
+    a = ap.parse_args(argv)
+    sim = setup(capsort.load_case(a.run / "case.yaml", a.overrides))
+    ck = read_checkpoint(a.run)
+    parts, X, gap, normal = node_parts(sim, ck["state"])
+    total = sum(parts.values())
+    print(f"t = {ck['t']:.4f}, alpha = {sim.problem.flow.solver.alpha:.3f}; "
+          "normal components (U), positive away from the wall")
+    print("| node | gap | x | y | z | " + " | ".join(PARTS) + " | total | tangential |")
+    print("|---" * (len(PARTS) + 7) + "|")
+    for k in np.argsort(gap)[:a.nodes]:
+        n = normal[k]
+        un = float(total[k] @ n)
+        print(f"| {k} | {gap[k]:.4f} | {X[k, 0]:.3f} | {X[k, 1]:.3f} | {X[k, 2]:.3f} | "
+              + " | ".join(f"{float(parts[p][k] @ n):+.3f}" for p in PARTS)
+              + f" | {un:+.3f} | {np.linalg.norm(total[k] - un * n):.3f} |")
+
+
+if __name__ == "__main__":
+    main()
