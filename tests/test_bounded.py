@@ -349,3 +349,14 @@ def test_outlet_rule_interpolates_between_accepted_states():
     first = OutletReached(5.0)
     path = iter([[6.0, 1.0, 0.0]])
     assert first.check(sim) == "outlet" and first.outlet_dy == 1.0  # past at the start
+
+
+def test_repulsion_without_the_limiter():
+    """``numerics.contact_limiter: false`` keeps the repulsion and drops the kinematic limiter."""
+    from capsort.scenes.bounded import setup
+
+    with_both = setup(case_with(numerics__wall_repulsion=100.0), progress="none").problem
+    force_only = setup(case_with(numerics__wall_repulsion=100.0, numerics__contact_limiter=False),
+                       progress="none").problem
+    assert with_both.contact is not None and with_both.repulsion is not None
+    assert force_only.contact is None and force_only.repulsion is not None
