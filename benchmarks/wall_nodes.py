@@ -2,13 +2,14 @@
 
 Run from the repository root on a run directory that holds a checkpoint::
 
-    OMP_NUM_THREADS=1 python benchmarks/wall_nodes.py RUN_DIR [--nodes N] [--set KEY=VALUE ...]
+    OMP_NUM_THREADS=1 python benchmarks/wall_nodes.py RUN_DIR [--at-x X] [--nodes N] [--set KEY=VALUE ...]
 
 For the ``N`` nodes nearest a wall: the gap, the position and the component
 along the nearest wall's normal (positive: away from the wall, in ``U``) of
 each part of ``u = u∞ + u_g + u_sl − u_gf + u_img``
 (:meth:`capsort.solvers.ggem.SurfaceGGEM.parts`), then the total's normal
-and tangential parts.  What it is for: telling, where a run stops at a wall,
+and tangential parts; ``--at-x``: at the run's snapshot whose centroid is
+nearest to ``x = X`` instead.  What it is for: telling, where a run stops at a wall,
 whether the hydrodynamics drives a node into the wall or holds it off.
 """
 
@@ -18,6 +19,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from volume_flux import snapshot_states
 
 import capsort
 from capsort.geometry.distance import BoundaryDistance
@@ -45,13 +47,21 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path)
     ap.add_argument("--nodes", type=int, default=10)
+    ap.add_argument("--at-x", type=float, default=None)
     ap.add_argument("--set", dest="overrides", action="append", default=[])
     a = ap.parse_args(argv)
     sim = setup(capsort.load_case(a.run / "case.yaml", a.overrides))
-    ck = read_checkpoint(a.run)
-    parts, X, gap, normal = node_parts(sim, ck["state"])
+    if a.at_x is None:
+        ck = read_checkpoint(a.run)
+        state, where = ck["state"], f"t = {ck['t']:.4f}"
+    else:
+        prob = sim.problem
+        state = min(snapshot_states(a.run, prob.grid),
+                    key=lambda s: abs(prob.centroid(s)[0] - a.at_x))
+        where = f"snapshot at x = {prob.centroid(state)[0]:.3f}"
+    parts, X, gap, normal = node_parts(sim, state)
     total = sum(parts.values())
-    print(f"t = {ck['t']:.4f}, alpha = {sim.problem.flow.solver.alpha:.3f}; "
+    print(f"{where}, alpha = {sim.problem.flow.solver.alpha:.3f}; "
           "normal components (U), positive away from the wall")
     print("| node | gap | x | y | z | " + " | ".join(PARTS) + " | total | tangential |")
     print("|---" * (len(PARTS) + 7) + "|")
