@@ -2,7 +2,7 @@
 
 Run from the repository root on a run directory that holds a checkpoint::
 
-    OMP_NUM_THREADS=1 python benchmarks/wall_nodes.py RUN_DIR [--at-x X] [--nodes N] [--set KEY=VALUE ...]
+    OMP_NUM_THREADS=1 python benchmarks/wall_nodes.py RUN_DIR [--at-x X] [--nodes N] [--set K=V]
 
 For the ``N`` nodes nearest a wall: the gap, the position and the component
 along the nearest wall's normal (positive: away from the wall, in ``U``) of
