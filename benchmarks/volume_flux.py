@@ -32,16 +32,28 @@ from capsort.scenes.bounded import setup
 PARTS = ("u_inf", "u_sl", "-u_gf", "u_g", "u_img")
 
 
-def part_fluxes(sim, state) -> dict:
-    """Flux of each velocity part through the capsule of coefficients ``state``."""
+def velocity_parts(sim, state) -> tuple[dict, object]:
+    """The node velocity of the capsule of coefficients ``state``, part by part (``U``).
+
+    :meth:`capsort.solvers.ggem.SurfaceGGEM.parts` with its FE field split
+    into the undisturbed flow ``u_inf`` and the correction ``u_g``; also the
+    surface.
+    """
     prob = sim.problem
     surf = prob.surface(state)
     flow = prob.flow
-    wn = surf.normal.reshape(3, -1).T * surf.weights().ravel()[:, None]
     parts, _ = flow.parts(surf, prob.traction(surf))
     u_inf = flow.solver.op.evaluate(flow.background, surf.points())[0]
     parts["u_g"] = parts.pop("u_fe") - u_inf
     parts["u_inf"] = u_inf
+    return parts, surf
+
+
+def part_fluxes(sim, state) -> dict:
+    """Flux of each velocity part through the capsule of coefficients ``state``."""
+    prob = sim.problem
+    parts, surf = velocity_parts(sim, state)
+    wn = surf.normal.reshape(3, -1).T * surf.weights().ravel()[:, None]
     volume = float(surf.volume())
     out = {k: 100.0 * float(np.sum(v * wn)) / volume for k, v in parts.items()}
     out["total"] = sum(out.values())

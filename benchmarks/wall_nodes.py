@@ -19,7 +19,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from volume_flux import snapshot_states
+from volume_flux import snapshot_states, velocity_parts
 
 import capsort
 from capsort.geometry.distance import BoundaryDistance
@@ -31,15 +31,9 @@ PARTS = ("u_inf", "u_g", "u_sl", "-u_gf", "u_img")
 
 def node_parts(sim, state) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray]:
     """``(parts, X, gap, normal)`` at every node of the capsule of coefficients ``state``."""
-    prob = sim.problem
-    surf = prob.surface(state)
-    flow = prob.flow
+    parts, surf = velocity_parts(sim, state)
     X = surf.points()
-    parts, _ = flow.parts(surf, prob.traction(surf))
-    u_inf = flow.solver.op.evaluate(flow.background, X)[0]
-    parts["u_g"] = parts.pop("u_fe") - u_inf
-    parts["u_inf"] = u_inf
-    gap, normal = BoundaryDistance(flow.solver.op.domain, "wall").query(X)
+    gap, normal = BoundaryDistance(sim.problem.flow.solver.op.domain, "wall").query(X)
     return parts, X, gap, normal
 
 

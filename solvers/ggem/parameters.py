@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .kernels import default_alpha
+from .walls import blend_weight
 
 __all__ = ["MESH_CUTOFF", "LocalAlpha", "ggem_parameters", "median_edge_length"]
 
@@ -82,11 +83,12 @@ class LocalAlpha:
     obstacle's gap); where the mesh coarsens along the path (the inlet, the
     diffuser: ``h`` up to 2× the gap's) the Gaussian of width ``1/α`` is
     under-resolved and the FE part of the split is in error — measured as a
-    spurious volume flux of +1.4…+1.8 % of the capsule's volume per flow time
-    in the diffuser (``benchmarks/results/volume_flux_stiff.md``).  The split is
+    spurious volume flux of 1.9 % of the capsule's volume per flow time on
+    average in the diffuser, 0.36 % with this (``benchmarks/results/local_alpha.md``).  The split is
     exact for any ``α``, so ``α`` may follow the capsule: with ``h̄(c)`` the
     mean edge length weighted smoothly about the capsule's centroid ``c``
-    (weight 1 within ``radius``, a cosine ramp to 0 at ``2 radius``),
+    (weight 1 within ``radius``, a cosine ramp to 0 at ``2 radius``:
+    :func:`capsort.solvers.ggem.walls.blend_weight`),
 
         α(c) = α_ref · min(1, h̄_ref / h̄(c)),
 
@@ -125,11 +127,9 @@ class LocalAlpha:
         """``h̄(c)``: the smoothly weighted mean edge length about ``c`` (``a``)."""
         c = np.asarray(center, dtype=float)
         idx = np.asarray(self.tree.query_ball_point(c, 2.0 * self.radius), dtype=np.int64)
-        if idx.size == 0:
-            return self.h_ref
-        r = np.linalg.norm(self.mid[idx] - c, axis=1)
-        t = np.clip(r / self.radius - 1.0, 0.0, 1.0)
-        w = 0.5 * (1.0 + np.cos(np.pi * t))
+        if idx.size == 0:  # no edge midpoint within reach: the nearest edge
+            idx = np.atleast_1d(self.tree.query(c)[1])
+        w = blend_weight(np.linalg.norm(self.mid[idx] - c, axis=1), 2.0 * self.radius)
         return float(np.sum(w * self.length[idx]) / max(np.sum(w), 1e-300))
 
     def __call__(self, center) -> tuple[float, float]:
