@@ -127,10 +127,10 @@ class LocalAlpha:
         """``h̄(c)``: the smoothly weighted mean edge length about ``c`` (``a``)."""
         c = np.asarray(center, dtype=float)
         idx = np.asarray(self.tree.query_ball_point(c, 2.0 * self.radius), dtype=np.int64)
-        if idx.size == 0:  # no edge midpoint within reach: the nearest edge
-            idx = np.atleast_1d(self.tree.query(c)[1])
         w = blend_weight(np.linalg.norm(self.mid[idx] - c, axis=1), 2.0 * self.radius)
-        return float(np.sum(w * self.length[idx]) / max(np.sum(w), 1e-300))
+        if not np.sum(w) > 0.0:  # nothing within reach (a capsule leaving the mesh)
+            return float(self.length[self.tree.query(c)[1]])
+        return float(np.sum(w * self.length[idx]) / np.sum(w))
 
     def __call__(self, center) -> tuple[float, float]:
         """``(α, cut-off)`` for a capsule centred at ``center``."""
