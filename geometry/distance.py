@@ -29,6 +29,37 @@ def _barycentric(Q, A, B, C):
     return np.clip(np.column_stack([1.0 - v - w, v, w]), 0.0, 1.0)
 
 
+def _pseudo_normals(points, tri, face_normal):
+    """Per triangle, the pseudo-normals of its 7 features ``(n, 7, 3)``.
+
+    Index 0 the face; 1–3 the edges opposite corners 0–2 (sum of the normals
+    of the triangles sharing the edge); 4–6 the corners (the incident
+    triangles' normals weighted by their angle there).  Only the direction
+    matters (a sign test).
+    """
+    n_tri = len(tri)
+    out = np.zeros((n_tri, 7, 3))
+    out[:, 0] = face_normal
+    # edges: (corner opposite, the two end vertices), keyed by the sorted pair
+    ends = np.stack([tri[:, [1, 2]], tri[:, [2, 0]], tri[:, [0, 1]]], axis=1)  # (n, 3, 2)
+    key = np.sort(ends.reshape(-1, 2), axis=1)
+    _, inv = np.unique(key, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    edge_sum = np.zeros((inv.max() + 1, 3))
+    np.add.at(edge_sum, inv, np.repeat(face_normal, 3, axis=0))
+    out[:, 1:4] = edge_sum[inv].reshape(n_tri, 3, 3)
+    # corners: angle-weighted
+    X = points[tri]  # (n, 3, 3)
+    vertex_sum = np.zeros_like(points)
+    for i in range(3):
+        u = X[:, (i + 1) % 3] - X[:, i]
+        v = X[:, (i + 2) % 3] - X[:, i]
+        cos = np.einsum("ij,ij->i", u, v) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1))
+        np.add.at(vertex_sum, tri[:, i], np.arccos(np.clip(cos, -1.0, 1.0))[:, None] * face_normal)
+    out[:, 4:7] = vertex_sum[tri]
+    return out
+
+
 #: Triangles (nearest centroids to the closest point) searched for the normal
 #: projection of :meth:`BoundaryDistance.smooth_query`.
 SMOOTH_CANDIDATES = 12
@@ -68,6 +99,7 @@ class BoundaryDistance:
         vertex_normal /= np.maximum(np.linalg.norm(vertex_normal, axis=1), 1e-300)[:, None]
         self._corner_normals = np.ascontiguousarray(
             np.stack([vertex_normal[tri[:, i]] for i in range(3)], axis=1))
+        self._sign_normals = _pseudo_normals(mesh.points, tri, self.fluid_normal)
         self.lower = np.minimum(np.minimum(self.A, self.B), self.C).min(axis=0)
         self.upper = np.maximum(np.maximum(self.A, self.B), self.C).max(axis=0)
         centroids = (self.A + self.B + self.C) / 3
@@ -150,12 +182,25 @@ class BoundaryDistance:
     def signed_query(self, points: np.ndarray) -> np.ndarray:
         """Signed distance ``(n,)`` to the nearest triangle: > 0 on the fluid side.
 
-        The side is that of the nearest triangle's plane, which is exact where the
-        closest point is inside a triangle and a fair guess at an edge.
+        The side is that of the *pseudo-normal* of the closest point's feature
+        (Bærentzen & Aanæs, IEEE TVCG 11, 2005): the triangle's normal inside
+        it, the sum of the two triangles' normals on an edge, the angle-weighted
+        sum of the incident triangles' normals at a vertex.  That is exact for
+        any point of a closed surface; the nearest triangle's own plane, used
+        before, put the fluid above a convex edge on the solid side whenever
+        the closest point was the edge and the triangle the other face (the
+        obstacle's rear corners: points 0.7 above them had −0.7).
         """
         P = np.atleast_2d(np.asarray(points, dtype=float))
         d, Q, tri = self._closest(P)
-        side = np.einsum("ij,ij->i", P - Q, self.fluid_normal[tri])
+        lam = _barycentric(Q, self.A[tri], self.B[tri], self.C[tri])
+        on = lam < 1e-9  # which barycentric coordinates vanish: edge or vertex
+        feature = np.zeros(len(P), dtype=np.int64)  # 0: the face itself
+        one = on.sum(axis=1) == 1  # on the edge opposite the vanishing corner
+        feature[one] = 1 + np.argmax(on[one], axis=1)
+        two = on.sum(axis=1) >= 2  # at the corner that does not vanish
+        feature[two] = 4 + np.argmin(on[two], axis=1)
+        side = np.einsum("ij,ij->i", P - Q, self._sign_normals[tri, feature])
         return np.where(side < 0.0, -d, d)
 
     def _closest(self, P):

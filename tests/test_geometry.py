@@ -596,3 +596,26 @@ def test_edge_radius_rounds_the_rear_corners():
     assert len(smooth_patches(round_)) == len(smooth_patches(sharp)) - 1
     with pytest.raises(ValueError, match="edge_radius"):
         build_device(**COARSE, edge_radius=1.5)
+
+
+def test_signed_distance_has_the_right_side_round_the_obstacles_rear_corners():
+    """Points near the obstacle's two 90° rear edges (x = 0, y = ±2): the sign of
+    :meth:`BoundaryDistance.signed_query` says solid exactly inside the half-disc
+    (points within 0.03 of its faceted arc, where a chord's sagitta of ~0.016 blurs
+    the answer, left out).  The nearest triangle's own plane, used before, got 39 of
+    ~3900 such points wrong (fluid above an edge taken for solid)."""
+    from capsort.geometry.distance import BoundaryDistance
+
+    mesh = build_device(**COARSE)
+    walls = BoundaryDistance(mesh)
+    rng = np.random.default_rng(0)
+    n = 4000
+    y = rng.uniform(1.2, 2.8, n) * rng.choice([-1.0, 1.0], n)
+    P = np.column_stack([rng.uniform(-0.8, 0.8, n), y, rng.uniform(-1.7, 1.7, n)])
+    r = np.hypot(P[:, 0], P[:, 1])
+    solid = (P[:, 0] < 0.0) & (r < 2.0)
+    clear = ~((P[:, 0] < 0.0) & (np.abs(r - 2.0) < 0.03))
+    s = walls.signed_query(P)
+    assert clear.sum() > 3500
+    assert np.array_equal(s[clear] < 0.0, solid[clear])
+    assert np.allclose(np.abs(s), walls.query(P)[0], rtol=0, atol=1e-14)
