@@ -236,3 +236,19 @@ def test_taylor_deformation_of_tilted_ellipsoid():
     D, inc = e.taylor_deformation()
     assert abs(D - 0.6 / 2.2) < 1e-12
     assert abs(inc - 30.0) < 1e-9
+
+
+def test_quadrature_on_chosen_nodes_equals_the_whole_grid():
+    """``quadrature(q, fields, nodes=…)`` (only the nodes' rings synthesised) returns
+    exactly the whole degree-``q`` grid's points, weights and fields at those nodes."""
+    R = np.array([[0.8, 0.6, 0.0], [-0.6, 0.8, 0.0], [0.0, 0.0, 1.0]])
+    s = ellipsoid(10, (1.2, 0.9, 0.8), rotation=R)
+    rng = np.random.default_rng(0)
+    f = rng.standard_normal((3,) + s.sgrid.shape)
+    for q in (40, 96):
+        X, w, v = s.quadrature(q, f)
+        nodes = np.sort(rng.choice(len(w), 200, replace=False))
+        Xn, wn, vn = s.quadrature(q, f, nodes=nodes)
+        assert np.abs(Xn - X[nodes]).max() < 1e-13
+        assert np.abs(wn / w[nodes] - 1.0).max() < 1e-12
+        assert np.abs(vn - v[:, nodes]).max() < 1e-12

@@ -182,6 +182,9 @@ class Numerics(_Section):
     # near-wall quadrature: a source at height h above a wall from a grid of spacing
     # at most this × h
     contact_spacing: Positive = 1.0
+    # its finest grid's degree: sources closer than π/(contact_spacing·this) to a
+    # wall are served by a grid coarser than their height
+    contact_max_degree: Annotated[int, Field(ge=8, le=8192)] = 256
     nthreads: Annotated[int, Field(ge=1, le=64)] = 1
 
 

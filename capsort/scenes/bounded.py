@@ -131,6 +131,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
         images = WallImages(patches, h_max=nm.wall_image_range * h, walls=walls)
     flow = SurfaceGGEM(GGEMSolver(op, alpha, cutoff, images=images), sl,
                        background=background.u, contact_spacing=nm.contact_spacing,
+                       max_degree=nm.contact_max_degree,
                        local_alpha=local_alpha)
     ref = reference_shape(c.shape, nm.degree, c.aspect_ratio, c.axis, center)
     _check_start(ref, flow, walls)

@@ -319,6 +319,32 @@ class SphericalGrid:
             _sht.synthesis_2d(alm=alms[k : k + 1], spin=0, map=out[k : k + 1], **kw)
         return out.reshape(lead + g.shape)
 
+    def synthesis_rings(self, alm, q: int, rings, deriv1: bool = False, nthreads=None):
+        """:meth:`synthesis_on` on some rings of the degree-``q`` grid only.
+
+        ``rings``: ring (θ) indices of ``SphericalGrid(q)``; returns shape
+        ``(..., len(rings), nphi_q)`` (``(2, ..., len(rings), nphi_q)`` with
+        ``deriv1``).  A near-wall quadrature needs a fine grid only in the
+        patch by the wall, a few rings: its cost is then ``O(rings · (p² + q log q))``
+        whatever ``q`` (ducc0's general-ring synthesis with ``lmax = p``).
+        """
+        alms, lead = self._alms(alm)
+        g = SphericalGrid(q)
+        rings = np.asarray(rings, dtype=np.int64)
+        n = len(rings)
+        kw = dict(theta=np.ascontiguousarray(g.theta[rings]), lmax=self.p, mmax=self.p,
+                  nphi=np.full(n, g.nphi, dtype=np.uintp), phi0=np.zeros(n),
+                  ringstart=(np.arange(n) * g.nphi).astype(np.uintp), nthreads=_nt(nthreads))
+        if deriv1:
+            out = np.empty((2, alms.shape[0], n * g.nphi))
+            for k in range(alms.shape[0]):
+                out[:, k] = _sht.synthesis_deriv1(alm=alms[k : k + 1], **kw)
+            return out.reshape((2,) + lead + (n, g.nphi))
+        out = np.empty((alms.shape[0], 1, n * g.nphi))
+        for k in range(alms.shape[0]):
+            _sht.synthesis(alm=alms[k : k + 1], spin=0, map=out[k], **kw)
+        return out.reshape(lead + (n, g.nphi))
+
     def resample(self, alm, q):
         """Re-index coefficients of degree ``p`` as degree ``q`` (zero-pad or truncate)."""
         alm = np.asarray(alm)

@@ -255,14 +255,17 @@ class CapsuleSurface:
         return X.max(axis=1) - X.min(axis=1)
 
     # -------------------------------------------------------------- transforms
-    def quadrature(self, q: int, fields=None):
+    def quadrature(self, q: int, fields=None, nodes=None):
         """Nodes and area weights of the degree-``q`` grid, and fields sampled there.
 
         The surface and the ``fields`` (degree-``p`` grid fields, e.g. a traction,
         interpolated spectrally) are evaluated on the canonical grid of degree
         ``q >= p`` without forming degree-``q`` coefficients
         (:meth:`SphericalGrid.synthesis_on`): the cost of a fine near-wall
-        quadrature grows like ``q²``, not ``q³``.
+        quadrature grows like ``q²``, not ``q³``.  With ``nodes`` (flat indices
+        into the degree-``q`` grid) only those nodes are returned, and only
+        their rings are synthesised (:meth:`SphericalGrid.synthesis_rings`):
+        a patch of a fine grid then costs as little as its few rings.
 
         Returns
         -------
@@ -272,18 +275,30 @@ class CapsuleSurface:
         values : (k, n) array or None
             The fields at the points (components flattened like ``fields``).
         """
-        g = self.sgrid
-        X = g.synthesis_on(self.coeffs, q, nthreads=self.nthreads)
-        d = g.synthesis_on(self.coeffs, q, deriv1=True, nthreads=self.nthreads)
+        g, fine = self.sgrid, SphericalGrid(q)
+        if nodes is None:
+            def synth(alm, deriv1=False):
+                return g.synthesis_on(alm, q, deriv1=deriv1, nthreads=self.nthreads)
+            ring_w, pick = fine.w, slice(None)
+        else:
+            nodes = np.asarray(nodes, dtype=np.int64)
+            rings, local = np.unique(nodes // fine.nphi, return_inverse=True)
+            pick = local.ravel() * fine.nphi + nodes % fine.nphi
+
+            def synth(alm, deriv1=False):
+                return g.synthesis_rings(alm, q, rings, deriv1=deriv1, nthreads=self.nthreads)
+            ring_w = fine.w[rings]
+        X = synth(self.coeffs)
+        d = synth(self.coeffs, deriv1=True)
         cross = np.cross(d[0], d[1], axis=0)
-        w = np.sqrt(np.einsum("i...,i...->...", cross, cross)) * SphericalGrid(q).w
+        w = np.sqrt(np.einsum("i...,i...->...", cross, cross)) * ring_w
         values = None
         if fields is not None:
             f = np.asarray(fields, dtype=float)
             lead = f.shape[:-2]
-            v = g.synthesis_on(g.analysis(f, self.nthreads), q, nthreads=self.nthreads)
-            values = v.reshape(int(np.prod(lead, dtype=int)), -1)
-        return X.reshape(3, -1).T, w.ravel(), values
+            v = synth(g.analysis(f, self.nthreads))
+            values = v.reshape(int(np.prod(lead, dtype=int)), -1)[:, pick]
+        return X.reshape(3, -1).T[pick], w.ravel()[pick], values
 
     def upsample(self, q) -> CapsuleSurface:
         """The same surface represented at degree ``q`` (``q < p`` truncates)."""

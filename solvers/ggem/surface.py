@@ -35,7 +35,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from capsort.geometry.surface import SphericalGrid
 
@@ -150,7 +149,9 @@ class SurfaceGGEM:
         on a capsule pressed on the obstacle and on a sphere over a plane), and
         changed degree in steps as the gap closed.  Of each finer level only
         the nodes whose parent on the coarser level is within reach are
-        located.  The set is a complete quadrature of the whole surface (the
+        synthesised and located (:func:`_child_nodes`; a ring-restricted
+        synthesis), so a level costs what its patch by the wall holds, not its
+        whole grid.  The set is a complete quadrature of the whole surface (the
         2p nodes far from the walls keep weight 1), so that the images at the
         membrane nodes can take every source from it alone: a source-wise
         sum of Blake images is solenoidal, whereas blending two quadratures
@@ -168,17 +169,17 @@ class SurfaceGGEM:
             return None  # the 2p grid alone is fine enough for every source
         Y, F, planes = [], [], []
         points, forces = near.points, near.forces
+        index = np.arange(len(points))  # the level's nodes (flat indices into its grid)
         for k, q in enumerate(levels):
             if k > 0:
-                parent = _parametric_parent(levels[k - 1], q)
                 reach = 4.0 * heights[k] + 3.0 * np.pi / levels[k - 1]
-                cand = np.flatnonzero(d[parent] < reach)
-                if cand.size == 0:
+                parents = index[d < reach]
+                if parents.size == 0:
                     break
-                points, w, f = surf.quadrature(q, traction)
+                index = _child_nodes(levels[k - 1], q, parents)
+                points, w, f = surf.quadrature(q, traction, nodes=index)
                 forces = f.T * w[:, None]
-                d = np.full(len(w), np.inf)
-                d[cand] = images.walls.query(points[cand])[0]
+                d = images.walls.query(points)[0]
             finest = k == len(levels) - 1
             weight = _level_weight(d, heights[k], heights[k - 1] if k else None, finest)
             keep = np.flatnonzero(weight > 0.0)
@@ -298,21 +299,38 @@ def _level_weight(h, finest_h, coarser_finest_h, finest: bool) -> np.ndarray:
     return (1.0 if finest else rise) - rise_coarser
 
 
-_PARENTS: dict[tuple[int, int], np.ndarray] = {}
+_CHILDREN: dict[tuple[int, int], tuple] = {}
 
 
-def _parametric_parent(p: int, q: int) -> np.ndarray:
-    """For each node of the degree-``q`` grid, the nearest node of the degree-``p`` grid.
+def _child_nodes(p: int, q: int, parents: np.ndarray) -> np.ndarray:
+    """The nodes of the degree-``q`` grid whose parent is one of ``parents`` (degree ``p``).
 
-    Nearest on the parameter (unit) sphere; built once per pair of degrees.
+    A node's parent is the node of the coarser grid on the nearest ring (in θ)
+    at the nearest azimuth (in φ): every fine node has exactly one, within half
+    a coarse spacing in each direction.  ``parents`` and the result are flat
+    indices (ring-major) into their grids; the result is sorted.
     """
     key = (p, q)
-    if key not in _PARENTS:
-        def unit(g):
-            th, ph = g.theta_grid().ravel(), g.phi_grid().ravel()
-            return np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph),
-                                    np.cos(th)])
-
-        _, idx = cKDTree(unit(SphericalGrid(p))).query(unit(SphericalGrid(q)))
-        _PARENTS[key] = idx
-    return _PARENTS[key]
+    if key not in _CHILDREN:
+        gp, gq = SphericalGrid(p), SphericalGrid(q)
+        mid = 0.5 * (gp.theta[1:] + gp.theta[:-1])
+        ring_parent = np.searchsorted(mid, gq.theta)  # coarse ring of each fine ring
+        ring_lo = np.searchsorted(ring_parent, np.arange(gp.ntheta), side="left")
+        ring_hi = np.searchsorted(ring_parent, np.arange(gp.ntheta), side="right")
+        # fine azimuths j with round(φ_j / Δφ_p) = i (mod nphi_p): a run of indices
+        # centred on φ_i, which wraps round 2π for i = 0
+        ratio = gq.nphi / gp.nphi
+        phi_lo = np.ceil((np.arange(gp.nphi) - 0.5) * ratio - 1e-9).astype(np.int64)
+        phi_hi = np.ceil((np.arange(gp.nphi) + 0.5) * ratio - 1e-9).astype(np.int64)
+        _CHILDREN[key] = (ring_lo, ring_hi, phi_lo, phi_hi, gp.nphi, gq.nphi)
+    ring_lo, ring_hi, phi_lo, phi_hi, nphi_p, nphi_q = _CHILDREN[key]
+    i, j = np.divmod(np.asarray(parents, dtype=np.int64), nphi_p)
+    n_r = ring_hi[i] - ring_lo[i]
+    n_f = phi_hi[j] - phi_lo[j]
+    R, P = int(n_r.max()), int(n_f.max())
+    rr = ring_lo[i][:, None, None] + np.arange(R)[None, :, None]
+    ff = phi_lo[j][:, None, None] + np.arange(P)[None, None, :]
+    ok = (np.arange(R)[None, :, None] < n_r[:, None, None]) & (
+        np.arange(P)[None, None, :] < n_f[:, None, None])
+    flat = rr * nphi_q + np.mod(ff, nphi_q)
+    return np.unique(flat[ok])
