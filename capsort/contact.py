@@ -16,10 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-__all__ = ["WallRepulsion", "ContactLimiter", "solve_lcp", "REPULSION_LAWS"]
-
-#: Laws of :class:`WallRepulsion` (``numerics.wall_repulsion_law``).
-REPULSION_LAWS = ("quadratic", "inverse")
+__all__ = ["WallRepulsion", "ContactLimiter", "solve_lcp"]
 
 
 class WallRepulsion:
@@ -27,14 +24,7 @@ class WallRepulsion:
 
     Traction on the fluid at a membrane node a distance ``d < d0`` from a wall::
 
-        f = Ca * strength * (1 - d/d0)**2 * n_wall      (law "quadratic", units Gs/a)
-        f = Ca * strength * (d0/d - 1)**2 * n_wall      (law "inverse")
-
-    The quadratic law is bounded (``Ca * strength`` at contact) and needs the
-    kinematic limiter to stop a node; the inverse law grows without bound, so a
-    force alone stops it: next to a smooth wall the resolved lubrication film
-    (``numerics.wall_images``) cuts a force's mobility normal to the wall by a
-    factor ``~ d``, and a barrier ``~ 1/d²`` still moves the node at ``~ 1/d``.
+        f = Ca * strength * (1 - d/d0)**2 * n_wall      (units Gs/a)
 
     with ``n_wall`` the unit vector from the closest wall point to the node.
     Scaled by ``Ca`` so that the velocity it induces, ``~ f l / (4π Ca)`` over a
@@ -53,26 +43,17 @@ class WallRepulsion:
         Dimensionless amplitude (default 100: stops an approach at speed ~U).
     range_ : float
         ``d0`` in units of ``a``.
-    law : {"quadratic", "inverse"}
-        See above.
     """
 
-    def __init__(self, walls, Ca: float, strength: float = 100.0, range_: float = 0.15,
-                 law: str = "quadratic"):
-        if law not in REPULSION_LAWS:
-            raise ValueError(f"unknown repulsion law {law!r} (one of {REPULSION_LAWS})")
+    def __init__(self, walls, Ca: float, strength: float = 100.0, range_: float = 0.15):
         self.walls = walls
         self.amplitude = float(Ca) * float(strength)
         self.d0 = float(range_)
-        self.law = law
 
     def traction(self, points: np.ndarray) -> np.ndarray:
         """Traction ``(n, 3)`` at the nodes ``points (n, 3)``."""
         d, n = self.walls.query(points)
-        if self.law == "quadratic":
-            s = np.clip(1.0 - d / self.d0, 0.0, None)
-        else:  # inverse: (d0/d - 1)^2, unbounded as d -> 0 (the floor only avoids inf)
-            s = np.clip(self.d0 / np.maximum(d, 1e-9 * self.d0) - 1.0, 0.0, None)
+        s = np.clip(1.0 - d / self.d0, 0.0, None)
         return (self.amplitude * s * s)[:, None] * n
 
 

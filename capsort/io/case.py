@@ -168,9 +168,6 @@ class Numerics(_Section):
     solver: Literal["auto", "minres", "direct"] = "auto"
     wall_repulsion: NonNegative = 100.0  # short-range wall repulsion strength (0: off)
     wall_repulsion_range: Positive = 0.15  # its range d0 (a)
-    # quadratic: Ca·strength·(1 − d/d0)², bounded (needs the limiter); inverse:
-    # Ca·strength·(d0/d − 1)², unbounded, a barrier a force alone can hold (capsort.contact)
-    wall_repulsion_law: Literal["quadratic", "inverse"] = "quadratic"
     # with the repulsion, the kinematic limiter of the projected velocity (not
     # solenoidal: it removes inflow with no flow to balance it)
     contact_limiter: bool = True

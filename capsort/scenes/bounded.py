@@ -137,8 +137,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     _check_start(ref, flow, walls)
     repulsion = contact = None
     if nm.wall_repulsion > 0:
-        repulsion = WallRepulsion(walls, c.Ca, nm.wall_repulsion, nm.wall_repulsion_range,
-                                   nm.wall_repulsion_law)
+        repulsion = WallRepulsion(walls, c.Ca, nm.wall_repulsion, nm.wall_repulsion_range)
         if nm.contact_limiter:
             contact = ContactLimiter(walls, nm.wall_repulsion_range, ref.sgrid, nm.nthreads)
     membrane = Membrane(ref, law=c.law, Cb=c.Cb, skalak_C=c.skalak_C, prestress=c.prestress,
