@@ -55,16 +55,32 @@ def main(argv=None):
         where = f"snapshot at x = {prob.centroid(state)[0]:.3f}"
     parts, X, gap, normal = node_parts(sim, state)
     total = sum(parts.values())
+    shown = np.argsort(gap)[:a.nodes]
+    leak = wall_leak(sim, state, X[shown], gap[shown], normal[shown])
     print(f"{where}, alpha = {sim.problem.flow.solver.alpha:.3f}; "
-          "normal components (U), positive away from the wall")
-    print("| node | gap | x | y | z | " + " | ".join(PARTS) + " | total | tangential |")
-    print("|---" * (len(PARTS) + 7) + "|")
-    for k in np.argsort(gap)[:a.nodes]:
+          "normal components (U), positive away from the wall; leak: the velocity on "
+          "the wall at the node's foot (no-slip: 0)")
+    print("| node | gap | x | y | z | " + " | ".join(PARTS)
+          + " | total | tangential | leak normal | leak tangential |")
+    print("|---" * (len(PARTS) + 9) + "|")
+    for i, k in enumerate(shown):
         n = normal[k]
         un = float(total[k] @ n)
+        ln = float(leak[i] @ n)
         print(f"| {k} | {gap[k]:.4f} | {X[k, 0]:.3f} | {X[k, 1]:.3f} | {X[k, 2]:.3f} | "
               + " | ".join(f"{float(parts[p][k] @ n):+.3f}" for p in PARTS)
-              + f" | {un:+.3f} | {np.linalg.norm(total[k] - un * n):.3f} |")
+              + f" | {un:+.3f} | {np.linalg.norm(total[k] - un * n):.3f}"
+              + f" | {ln:+.3f} | {np.linalg.norm(leak[i] - ln * n):.3f} |")
+
+
+def wall_leak(sim, state, X, gap, normal) -> np.ndarray:
+    """The velocity ``(m, 3)`` on the wall at the feet of the nodes ``X`` (1e-6 a inside the
+    fluid): what the no-slip condition makes zero, and the FE's interpolation of its wall
+    data between DOFs does not."""
+    prob = sim.problem
+    surf = prob.surface(state)
+    foot = X - (gap - 1e-6)[:, None] * normal
+    return prob.flow.velocity_at(surf, prob.traction(surf), foot)
 
 
 if __name__ == "__main__":

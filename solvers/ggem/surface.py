@@ -215,28 +215,67 @@ class SurfaceGGEM:
         ``u_fe`` is the FE field at the nodes, the background ``u∞`` included
         (both come from one evaluation); ``u_img`` is zero without images.
         """
+        X = surf.points()
+        near, smooth, fine, sol, u_img = self._solve(surf, traction, X)
+        t = self.timings
+        t0 = time.perf_counter()
+        u_sl = self.sl.on_surface(surf, traction).reshape(3, -1).T
+        t1 = time.perf_counter()
+        # the free-space global part of what the FE carries (the split fraction)
+        u_gf = global_free_velocity(smooth.points, self.solver.split_forces(smooth)[0], X,
+                                    self.solver.alpha)
+        t2 = time.perf_counter()
+        u_fe, inside = self._fe_at(sol, X)
+        t3 = time.perf_counter()
+        for name, dt in zip(("single_layer", "global_free", "evaluate"),
+                            (t1 - t0, t2 - t1, t3 - t2), strict=True):
+            t[name] += dt
+        return {"u_fe": u_fe, "u_sl": u_sl, "-u_gf": -u_gf, "u_img": u_img}, inside
+
+    def velocity_at(self, surf, traction: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """``background + u_d`` at points in the fluid off the membrane, ``(m, 3)`` in ``U``.
+
+        The FE field plus the short range of the point forces (the near-wall
+        levels when the membrane is close to a wall, else the 2p grid): accurate
+        at points farther from the membrane than the quadrature's spacing
+        there (a wall point under a membrane node, with the near-wall levels).
+        What it is for: the no-slip residual on a wall under a capsule.
+        """
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        near, _, fine, sol, _ = self._solve(surf, traction, None)
+        u_fe, _ = self._fe_at(sol, points)
+        return u_fe + self.solver.short_range(near if fine is None else fine, points)
+
+    def _fe_at(self, sol, points):
+        """The FE field (the background included) at ``points`` and which lie in the mesh."""
+        dofs = sol.u if self.background is None else sol.u + self.background
+        return self.solver.op.evaluate(dofs, points)
+
+    def _solve(self, surf, traction, X):
+        """The quadratures of the load, the FE solution and the images at ``X`` (or None).
+
+        Returns ``(near, smooth, fine, solution, u_img)``; times its parts into
+        :attr:`timings`.
+        """
         self.calls += 1
         t = self.timings
         solver = self.solver
-        X = surf.points()
         if self.local_alpha is not None:
             solver.set_alpha(*self.local_alpha(surf.centroid()))
         a = self.alpha_range
         a[0], a[1] = min(a[0], solver.alpha), max(a[1], solver.alpha)
-        t0 = time.perf_counter()
-        u_sl = self.sl.on_surface(surf, traction).reshape(3, -1).T
         t1 = time.perf_counter()
         near = self.sources(surf, traction, self.source_degree)
         smooth = (near if self.smooth_degree == self.source_degree
                   else self.sources(surf, traction, self.smooth_degree))
-        # the free-space global part of what the FE carries (the split fraction)
-        u_gf = global_free_velocity(smooth.points, solver.split_forces(smooth)[0], X,
-                                    solver.alpha)
         t2 = time.perf_counter()
-        fine, u_img = None, np.zeros_like(X)
+        fine, u_img = None, None
         if near.planes is not None:
             fine = self.contact_sources(surf, traction, near)
-            u_img = self._images_at_nodes(near, fine, X)
+            if X is not None:
+                u_img = self._images_at_nodes(near, fine, X)
+        if u_img is None and X is not None:
+            u_img = np.zeros_like(X)
         t3 = time.perf_counter()
         dirichlet = solver.wall_data(near, coarse=smooth,
                                      near=self.near_wall_spacings * np.pi / self.smooth_degree,
@@ -246,15 +285,10 @@ class SurfaceGGEM:
         t5 = time.perf_counter()
         sol = solver.solve(load, dirichlet)
         t6 = time.perf_counter()
-        dofs = sol.u if self.background is None else sol.u + self.background
-        u_fe, inside = solver.op.evaluate(dofs, X)
-        t7 = time.perf_counter()
-        for name, dt in zip(("single_layer", "global_free", "near_wall", "wall_data", "assembly",
-                             "solve", "evaluate"),
-                            (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5, t7 - t6),
-                            strict=True):
+        for name, dt in zip(("global_free", "near_wall", "wall_data", "assembly", "solve"),
+                            (t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True):
             t[name] += dt
-        return {"u_fe": u_fe, "u_sl": u_sl, "-u_gf": -u_gf, "u_img": u_img}, inside
+        return near, smooth, fine, sol, u_img
 
     def _images_at_nodes(self, near: PointForces, fine: PointForces | None, X) -> np.ndarray:
         """The images at the membrane nodes: every source from one quadrature.

@@ -1,0 +1,89 @@
+"""No-slip residual under a sphere pressed on a plane wall and on the obstacle's curved front.
+
+Run from the repository root::
+
+    OMP_NUM_THREADS=1 python benchmarks/bench_curved_wall_leak.py [--degree 10] [--set K=V ...]
+
+A sphere of radius ``a`` at rest (no membrane load), driven by a unit body force
+(``6πμaU``) toward (a) the duct's floor ``z = −2`` at ``x = −6`` (a plane) and
+(b) the obstacle's front at ``(−2, 0, 0)`` (a cylinder of radius 2), in the
+device at mesh 1.6/0.5 with the near-wall images, at gaps ``h`` from 0.2 to
+0.005.  Printed per gap: the sphere's disturbance velocity (the imposed flow
+``u∞`` taken off; in ``U``, 1 in free space) toward the wall at the node
+nearest the wall and on average over the nodes and the total velocity *on the
+wall* at the foot of that node (the no-slip residual, ``leak``; the FE's
+interpolation of its wall data between DOFs is what makes it non-zero).
+What it is for: where the tangent-plane images stop keeping the wall tight.
+A source at height ``h`` and a wall DOF a distance ``s`` along the wall see the
+curved wall ``δ = s²/2R`` off the source's tangent plane; once ``δ`` reaches
+``h`` at the DOF spacing, the remainder left to the FE varies on the scale
+``√(2Rh)``, below its wall spacing.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+import capsort
+from capsort.geometry.distance import BoundaryDistance
+from capsort.scenes.bounded import setup
+
+GAPS = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005)
+BASE = ["scene.mesh.h_max=1.6", "scene.mesh.h_min=0.5", "numerics.wall_images=true",
+        "numerics.wall_repulsion=0", "capsule.Ca=0.005", "numerics.volume_correction=false"]
+
+
+def leak_row(sim, walls, center, direction, gap):
+    """Velocities toward the wall (node, centroid) and the leak at the node's foot."""
+    prob = sim.problem
+    surf0 = prob.surface(prob.initial_state())
+    surf = surf0.translated(np.asarray(center) - surf0.centroid())
+    X = surf.points()
+    d, n = walls.query(X)
+    k = int(np.argmin(d))
+    traction = prob.traction(surf)
+    u = prob.flow.velocity(surf, traction)
+    flow = prob.flow
+    U = u.u.reshape(3, -1).T - flow.solver.op.evaluate(flow.background, X)[0]  # disturbance
+    foot = X[k] - (d[k] - 1e-6) * n[k]
+    leak = prob.flow.velocity_at(surf, traction, foot[None])[0]
+    toward = -n[k]
+    return dict(gap=gap, node_gap=float(d[k]), u_node=float(U[k] @ toward),
+                u_mean=float(U.mean(axis=0) @ direction),
+                leak_n=float(leak @ n[k]), leak_t=float(np.linalg.norm(leak - (leak @ n[k]) * n[k])))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--degree", type=int, default=10)
+    ap.add_argument("--set", dest="overrides", action="append", default=[])
+    a = ap.parse_args(argv)
+    rows = []
+    for wall, direction, center_of in (
+            ("plane (floor)", np.array([0.0, 0.0, -1.0]), lambda h: (-6.0, 0.0, -1.0 + h)),
+            ("cylinder R = 2 (front)", np.array([1.0, 0.0, 0.0]), lambda h: (-3.0 - h, 0.0, 0.0))):
+        over = [*BASE, f"numerics.degree={a.degree}",
+                "capsule.body_force=[" + ",".join(f"{c:g}" for c in direction) + "]",
+                "capsule.center=[" + ",".join(f"{c:g}" for c in center_of(0.5)) + "]",
+                *a.overrides]
+        sim = setup(_case(over), progress="none")
+        walls = BoundaryDistance(sim.problem.flow.solver.op.domain, "wall")
+        for h in GAPS:
+            r = leak_row(sim, walls, center_of(h), direction, h)
+            rows.append((wall, r))
+            print(f"| {wall} | {h:g} | {r['node_gap']:.4f} | {r['u_node']:.4f} | "
+                  f"{r['u_mean']:.4f} | {r['leak_n']:+.4f} | {r['leak_t']:.4f} |", flush=True)
+    return rows
+
+
+def _case(overrides):
+    """The stiff device case with the overrides (the capsule's release point is set per gap)."""
+    return capsort.load_case("cases/zhu2014/stiff_Ca0.05_h0.015.yaml", overrides)
+
+
+if __name__ == "__main__":
+    print("| wall | h | node gap | u_d node, toward wall | u_d mean, along force | leak normal | "
+          "leak tangential |\n|---|---|---|---|---|---|---|")
+    main()
