@@ -6,12 +6,12 @@ Run from the repository root::
 
 A sphere of radius ``a`` at rest (no membrane load), driven by a unit body force
 (``6πμaU``) toward (a) the duct's floor ``z = −2`` at ``x = −6`` (a plane) and
-(b) the obstacle's front at ``(−2, 0, 0)`` (a cylinder of radius 2), in the
+(b) the obstacle's front near ``(−2, 0.2, 0.13)`` (a cylinder of radius 2), in the
 device at mesh 1.6/0.5 with the near-wall images, at gaps ``h`` from 0.2 to
 0.005.  Printed per gap: the sphere's disturbance velocity (the imposed flow
 ``u∞`` taken off; in ``U``, 1 in free space) toward the wall at the node
 nearest the wall and on average over the nodes and the total velocity *on the
-wall* at the foot of that node (the no-slip residual, ``leak``; the FE's
+wall* under the sphere, nearest its centre (the no-slip residual, ``leak``; the FE's
 interpolation of its wall data between DOFs is what makes it non-zero).
 What it is for: where the tangent-plane images stop keeping the wall tight.
 A source at height ``h`` and a wall DOF a distance ``s`` along the wall see the
@@ -30,13 +30,16 @@ import capsort
 from capsort.geometry.distance import BoundaryDistance
 from capsort.scenes.bounded import setup
 
+#: Direction of the force on the front: toward the cylinder's axis at 6° off the
+#: mid-plane y = 0 (and the sphere 0.13 off z = 0), so that the foot is no mesh vertex.
+FRONT = np.array([np.cos(np.radians(6.0)), -np.sin(np.radians(6.0)), 0.0])
 GAPS = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005)
 BASE = ["scene.mesh.h_max=1.6", "scene.mesh.h_min=0.5", "numerics.wall_images=true",
         "numerics.wall_repulsion=0", "capsule.Ca=0.005", "numerics.volume_correction=false"]
 
 
 def leak_row(sim, walls, center, direction, gap):
-    """Velocities toward the wall (node, centroid) and the leak at the node's foot."""
+    """Velocities toward the wall (nearest node, mean) and the leak on the wall under the sphere."""
     prob = sim.problem
     surf0 = prob.surface(prob.initial_state())
     surf = surf0.translated(np.asarray(center) - surf0.centroid())
@@ -47,7 +50,9 @@ def leak_row(sim, walls, center, direction, gap):
     u = prob.flow.velocity(surf, traction)
     flow = prob.flow
     U = u.u.reshape(3, -1).T - flow.solver.op.evaluate(flow.background, X)[0]  # disturbance
-    foot = X[k] - (d[k] - 1e-6) * n[k]
+    # the wall point nearest the sphere (under its centre), 1e-6 inside the fluid
+    dc, nc = walls.query(np.asarray(center, dtype=float)[None])
+    foot = np.asarray(center) - (dc[0] - 1e-6) * nc[0]
     leak = prob.flow.velocity_at(surf, traction, foot[None])[0]
     toward = -n[k]
     return dict(gap=gap, node_gap=float(d[k]), u_node=float(U[k] @ toward),
@@ -63,8 +68,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     rows = []
     for wall, direction, center_of in (
-            ("plane (floor)", np.array([0.0, 0.0, -1.0]), lambda h: (-6.0, 0.0, -1.0 + h)),
-            ("cylinder R = 2 (front)", np.array([1.0, 0.0, 0.0]), lambda h: (-3.0 - h, 0.0, 0.0))):
+            ("plane (floor)", np.array([0.0, 0.0, -1.0]), lambda h: (-6.17, 0.29, -1.0 + h)),
+            ("cylinder R = 2 (front)", FRONT, lambda h: tuple(-(3.0 + h) * FRONT + [0, 0, 0.13]))):
         over = [*BASE, f"numerics.degree={a.degree}",
                 "capsule.body_force=[" + ",".join(f"{c:g}" for c in direction) + "]",
                 "capsule.center=[" + ",".join(f"{c:g}" for c in center_of(0.5)) + "]",
