@@ -57,8 +57,8 @@ def leak_row(sim, walls, center, direction, gap):
     toward = -n[k]
     return dict(gap=gap, node_gap=float(d[k]), u_node=float(U[k] @ toward),
                 u_mean=float(U.mean(axis=0) @ direction),
-                leak_n=float(leak @ n[k]),
-                leak_t=float(np.linalg.norm(leak - (leak @ n[k]) * n[k])))
+                leak_n=float(leak @ nc[0]),
+                leak_t=float(np.linalg.norm(leak - (leak @ nc[0]) * nc[0])))
 
 
 def main(argv=None):

@@ -375,3 +375,32 @@ def test_near_wall_images_are_solenoidal(wall_box):
     wn = s.normal.reshape(3, -1).T * s.weights().ravel()[:, None]
     un = np.sum(flow._images_at_nodes(near, fine, s.points()) * wn, axis=1)
     assert abs(un.sum()) < 1e-4 * np.abs(un).sum(), (un.sum(), np.abs(un).sum())
+
+
+@pytest.mark.parametrize("p", [20, 24])
+def test_child_nodes_partition_the_finer_grid_by_nearest_parent(p):
+    """Every node of the degree-2p grid has exactly one parent among the degree-p nodes
+    (the children of all parents are the whole finer grid, each once), and that parent
+    is its nearest node on the unit sphere, the rule the near-wall levels rely on
+    (a child is never farther from its parent than a coarse spacing)."""
+    from scipy.spatial import cKDTree
+
+    from capsort.geometry.surface import SphericalGrid
+    from capsort.solvers.ggem.surface import _child_nodes
+
+    def unit(g):
+        th, ph = g.theta_grid().ravel(), g.phi_grid().ravel()
+        return np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+
+    gp, gq = SphericalGrid(p), SphericalGrid(2 * p)
+    parent = np.full(gq.npoints, -1)
+    count = np.zeros(gq.npoints, dtype=int)
+    for c in range(gp.npoints):
+        kids = _child_nodes(p, 2 * p, np.array([c]))
+        parent[kids] = c
+        count[kids] += 1
+    assert np.all(count == 1)
+    nearest = cKDTree(unit(gp)).query(unit(gq))[1]
+    assert np.array_equal(parent, nearest)
+    together = _child_nodes(p, 2 * p, np.arange(0, gp.npoints, 7))
+    assert np.array_equal(together, np.flatnonzero(np.isin(parent, np.arange(0, gp.npoints, 7))))

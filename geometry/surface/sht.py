@@ -297,40 +297,21 @@ class SphericalGrid:
                                                mode="DERIV1", nthreads=_nt(nthreads))
         return out.reshape((2,) + lead + theta.shape)
 
-    def synthesis_on(self, alm, q: int, deriv1: bool = False, nthreads=None):
+    def synthesis_on(self, alm, q: int, deriv1: bool = False, nthreads=None, rings=None):
         """Degree-``p`` coefficients evaluated on the canonical grid of a degree ``q >= p``.
 
         The same band-limited field as ``SphericalGrid(q).synthesis(resample(alm, q))``
-        at a cost ``O(p² q + q² log q)`` instead of ``O(q³)`` (ducc0 with
-        ``lmax = p`` on the finer grid).  ``deriv1``: the scaled gradient
-        ``(∂θ f, ∂φ f / sinθ)`` instead, shape ``(2, ..., ntheta_q, nphi_q)``.
+        at a cost ``O(p² q + q² log q)`` instead of ``O(q³)`` (ducc0's ring
+        synthesis with ``lmax = p`` on the finer grid's rings).  ``deriv1``: the
+        scaled gradient ``(∂θ f, ∂φ f / sinθ)`` instead, with a leading axis of 2.
+        ``rings``: only these ring (θ) indices of the degree-``q`` grid (default
+        all); a near-wall quadrature needs a fine grid only in the patch by the
+        wall, a few rings, whose cost is ``O(rings · (p² + q log q))`` whatever
+        ``q``.  Returns shape ``(..., n_rings, nphi_q)``.
         """
         alms, lead = self._alms(alm)
         g = SphericalGrid(q)
-        kw = dict(lmax=self.p, mmax=self.p, geometry=GEOMETRY, nthreads=_nt(nthreads),
-                  ntheta=g.ntheta, nphi=g.nphi)
-        if deriv1:
-            out = np.empty((2, alms.shape[0]) + g.shape)
-            for k in range(alms.shape[0]):
-                out[:, k] = _sht.synthesis_2d_deriv1(alm=alms[k : k + 1], **kw)
-            return out.reshape((2,) + lead + g.shape)
-        out = np.empty((alms.shape[0],) + g.shape)
-        for k in range(alms.shape[0]):
-            _sht.synthesis_2d(alm=alms[k : k + 1], spin=0, map=out[k : k + 1], **kw)
-        return out.reshape(lead + g.shape)
-
-    def synthesis_rings(self, alm, q: int, rings, deriv1: bool = False, nthreads=None):
-        """:meth:`synthesis_on` on some rings of the degree-``q`` grid only.
-
-        ``rings``: ring (θ) indices of ``SphericalGrid(q)``; returns shape
-        ``(..., len(rings), nphi_q)`` (``(2, ..., len(rings), nphi_q)`` with
-        ``deriv1``).  A near-wall quadrature needs a fine grid only in the
-        patch by the wall, a few rings: its cost is then ``O(rings · (p² + q log q))``
-        whatever ``q`` (ducc0's general-ring synthesis with ``lmax = p``).
-        """
-        alms, lead = self._alms(alm)
-        g = SphericalGrid(q)
-        rings = np.asarray(rings, dtype=np.int64)
+        rings = np.arange(g.ntheta) if rings is None else np.asarray(rings, dtype=np.int64)
         n = len(rings)
         kw = dict(theta=np.ascontiguousarray(g.theta[rings]), lmax=self.p, mmax=self.p,
                   nphi=np.full(n, g.nphi, dtype=np.uintp), phi0=np.zeros(n),

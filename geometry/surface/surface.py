@@ -264,7 +264,7 @@ class CapsuleSurface:
         (:meth:`SphericalGrid.synthesis_on`): the cost of a fine near-wall
         quadrature grows like ``q²``, not ``q³``.  With ``nodes`` (flat indices
         into the degree-``q`` grid) only those nodes are returned, and only
-        their rings are synthesised (:meth:`SphericalGrid.synthesis_rings`):
+        their rings are synthesised (``synthesis_on(..., rings=)``):
         a patch of a fine grid then costs as little as its few rings.
 
         Returns
@@ -277,20 +277,19 @@ class CapsuleSurface:
         """
         g, fine = self.sgrid, SphericalGrid(q)
         if nodes is None:
-            def synth(alm, deriv1=False):
-                return g.synthesis_on(alm, q, deriv1=deriv1, nthreads=self.nthreads)
-            ring_w, pick = fine.w, slice(None)
+            rings, pick = None, slice(None)
         else:
             nodes = np.asarray(nodes, dtype=np.int64)
             rings, local = np.unique(nodes // fine.nphi, return_inverse=True)
             pick = local.ravel() * fine.nphi + nodes % fine.nphi
 
-            def synth(alm, deriv1=False):
-                return g.synthesis_rings(alm, q, rings, deriv1=deriv1, nthreads=self.nthreads)
-            ring_w = fine.w[rings]
+        def synth(alm, deriv1=False):
+            return g.synthesis_on(alm, q, deriv1=deriv1, nthreads=self.nthreads, rings=rings)
+
         X = synth(self.coeffs)
         d = synth(self.coeffs, deriv1=True)
         cross = np.cross(d[0], d[1], axis=0)
+        ring_w = fine.w if rings is None else fine.w[rings]
         w = np.sqrt(np.einsum("i...,i...->...", cross, cross)) * ring_w
         values = None
         if fields is not None:

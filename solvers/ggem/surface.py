@@ -216,20 +216,21 @@ class SurfaceGGEM:
         (both come from one evaluation); ``u_img`` is zero without images.
         """
         X = surf.points()
-        near, smooth, fine, sol, u_img = self._solve(surf, traction, X)
-        t = self.timings
+        near, smooth, fine, sol = self._solve(surf, traction)
         t0 = time.perf_counter()
-        u_sl = self.sl.on_surface(surf, traction).reshape(3, -1).T
+        u_img = np.zeros_like(X) if near.planes is None else self._images_at_nodes(near, fine, X)
         t1 = time.perf_counter()
+        u_sl = self.sl.on_surface(surf, traction).reshape(3, -1).T
+        t2 = time.perf_counter()
         # the free-space global part of what the FE carries (the split fraction)
         u_gf = global_free_velocity(smooth.points, self.solver.split_forces(smooth)[0], X,
                                     self.solver.alpha)
-        t2 = time.perf_counter()
-        u_fe, inside = self._fe_at(sol, X)
         t3 = time.perf_counter()
-        for name, dt in zip(("single_layer", "global_free", "evaluate"),
-                            (t1 - t0, t2 - t1, t3 - t2), strict=True):
-            t[name] += dt
+        u_fe, inside = self._fe_at(sol, X)
+        t4 = time.perf_counter()
+        for name, dt in zip(("near_wall", "single_layer", "global_free", "evaluate"),
+                            (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
+            self.timings[name] += dt
         return {"u_fe": u_fe, "u_sl": u_sl, "-u_gf": -u_gf, "u_img": u_img}, inside
 
     def velocity_at(self, surf, traction: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -242,7 +243,7 @@ class SurfaceGGEM:
         What it is for: the no-slip residual on a wall under a capsule.
         """
         points = np.atleast_2d(np.asarray(points, dtype=float))
-        near, _, fine, sol, _ = self._solve(surf, traction, None)
+        near, _, fine, sol = self._solve(surf, traction)
         u_fe, _ = self._fe_at(sol, points)
         return u_fe + self.solver.short_range(near if fine is None else fine, points)
 
@@ -251,11 +252,11 @@ class SurfaceGGEM:
         dofs = sol.u if self.background is None else sol.u + self.background
         return self.solver.op.evaluate(dofs, points)
 
-    def _solve(self, surf, traction, X):
-        """The quadratures of the load, the FE solution and the images at ``X`` (or None).
+    def _solve(self, surf, traction):
+        """The quadratures of the load and the FE solution: ``(near, smooth, fine, solution)``.
 
-        Returns ``(near, smooth, fine, solution, u_img)``; times its parts into
-        :attr:`timings`.
+        ``fine`` is the near-wall levels' set (None when not needed); times its
+        parts into :attr:`timings`.
         """
         self.calls += 1
         t = self.timings
@@ -269,13 +270,7 @@ class SurfaceGGEM:
         smooth = (near if self.smooth_degree == self.source_degree
                   else self.sources(surf, traction, self.smooth_degree))
         t2 = time.perf_counter()
-        fine, u_img = None, None
-        if near.planes is not None:
-            fine = self.contact_sources(surf, traction, near)
-            if X is not None:
-                u_img = self._images_at_nodes(near, fine, X)
-        if u_img is None and X is not None:
-            u_img = np.zeros_like(X)
+        fine = None if near.planes is None else self.contact_sources(surf, traction, near)
         t3 = time.perf_counter()
         dirichlet = solver.wall_data(near, coarse=smooth,
                                      near=self.near_wall_spacings * np.pi / self.smooth_degree,
@@ -288,7 +283,7 @@ class SurfaceGGEM:
         for name, dt in zip(("global_free", "near_wall", "wall_data", "assembly", "solve"),
                             (t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True):
             t[name] += dt
-        return near, smooth, fine, sol, u_img
+        return near, smooth, fine, sol
 
     def _images_at_nodes(self, near: PointForces, fine: PointForces | None, X) -> np.ndarray:
         """The images at the membrane nodes: every source from one quadrature.
