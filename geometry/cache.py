@@ -14,7 +14,7 @@ from .mesh import DomainMesh
 
 #: Bump whenever a builder would produce a different mesh for the same
 #: parameters (geometry code, size fields, gmsh options): old entries then miss.
-GEOMETRY_VERSION = 2  # 2: device meshes mirrored about y = 0
+GEOMETRY_VERSION = 3  # 2: device meshes mirrored about y = 0; 3: h_edge's field local
 
 # Entries of DomainMesh.params that record, but are not, builder arguments.
 _RECORDED_ONLY = {"builder", "size_growth"}

@@ -374,14 +374,20 @@ def _edge_grading(h_edge: float, h_min: float, growth: float = SIZE_GROWTH) -> f
 
 def _edge_size_field(gmsh, r: float, y0: float, edge_radius: float, h_edge: float,
                      h_min: float) -> int:
-    """Size ``h_edge`` at the obstacle's rear corners (its edges along z), graded to ``h_min``."""
+    """Size ``h_edge`` at the obstacle's rear corners (its edges along z), graded to ``h_min``.
+
+    The field says nothing beyond its reach (``StopAtDistMax``): a Threshold
+    returns ``SizeMax`` there, and as one of the ``Min`` fields it capped the
+    whole device at ``h_min`` (3× the velocity DOFs at mesh 1.6/0.5).
+    """
     field = gmsh.model.mesh.field
     dist = field.add("Distance")
     field.setNumbers(dist, "CurvesList", _rear_corner_curves(gmsh, r, y0, 2.0 * edge_radius))
     field.setNumber(dist, "Sampling", 100)
     f = field.add("Threshold")
     for key, value in (("InField", dist), ("SizeMin", h_edge), ("SizeMax", h_min),
-                       ("DistMin", h_edge), ("DistMax", _edge_grading(h_edge, h_min))):
+                       ("DistMin", h_edge), ("DistMax", _edge_grading(h_edge, h_min)),
+                       ("StopAtDistMax", 1)):
         field.setNumber(f, key, value)
     return f
 

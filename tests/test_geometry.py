@@ -561,6 +561,19 @@ def test_edge_size_refines_the_obstacles_rear_corners_only():
     # the flat back's middle, where the half-mesh's mirror plane cuts it, is not a corner
     back_middle = (np.abs(centroid[:, 0]) < 1e-9) & (np.abs(centroid[:, 1]) < 0.5)
     assert np.median(edge[back_middle]) > 0.6 * 0.5
+    # beyond the corners' zone the mesh is the plain one: the diffuser's end keeps
+    # h_max's size (the field capped the whole device at h_min before: 3.6x the
+    # vertices at h_edge 0.08, 1.8x now)
+    plain = build_device(h_max=1.6, h_min=0.5)
+
+    def far_edge(m):
+        t = m.boundaries["wall"]
+        c = m.points[t].mean(axis=1)
+        e = np.linalg.norm(m.points[t[:, 1]] - m.points[t[:, 0]], axis=1)
+        return np.median(e[c[:, 0] > 8.0])
+
+    assert far_edge(plain) > 0.8 * 1.6
+    assert far_edge(mesh) == pytest.approx(far_edge(plain), rel=0.1)
     # GGEM's h (which sets α) is measured in the upper gap, which the corner's graded
     # zone overlaps: its many small edges are left out, so h stays that of h_min
     # (without that: 0.20 against 0.67 at h_edge 0.08, α 3.5 instead of 1.05, and the
@@ -571,7 +584,6 @@ def test_edge_size_refines_the_obstacles_rear_corners_only():
     from capsort.solvers.ggem import ggem_parameters
 
     scene = capsort.load_case({"scene": {"kind": "device"}}).scene
-    plain = build_device(h_max=1.6, h_min=0.5)
     h_plain = ggem_parameters(plain, None, None, *alpha_probe(scene, None))[2]
     h_edge = ggem_parameters(mesh, None, None, *alpha_probe(scene, None),
                              exclude=edge_zone(mesh.params))[2]
