@@ -35,13 +35,19 @@ if TYPE_CHECKING:  # pragma: no cover
     from .simulation import Simulation
 
 __all__ = ["StopRule", "OutletReached", "Stagnation", "SteadyState", "AreaRunaway",
-           "LeftDomain", "MAX_AREA_CHANGE"]
+           "LeftDomain", "MAX_AREA_CHANGE", "MAX_VOLUME_DRIFT"]
 
 log = logging.getLogger("capsort")
 
 #: ``A/A0 − 1`` beyond which a run is stopped as a runaway (a physical capsule of
 #: the paper reaches at most ~0.5 at Ca = 0.3).
 MAX_AREA_CHANGE = 5.0
+#: ``|V/V0 − 1|`` beyond which a run is stopped: the enclosed fluid cannot leave,
+#: so this much drift is numerical.  Loose on purpose (runs without the volume
+#: correction drift by up to ~8 % and are reported as such); a Ca 0.3 capsule
+#: held on the obstacle by the kinematic contact limiter ran on to V/V0 = 0.24
+#: before this rule.
+MAX_VOLUME_DRIFT = 0.2
 
 
 class StopRule:
@@ -140,7 +146,9 @@ class SteadyState(StopRule):
 
 
 class AreaRunaway(StopRule):
-    """Fail when ``A/A0 − 1`` exceeds ``max_change`` or is not finite.
+    """Fail when ``A/A0 − 1`` exceeds ``max_change`` or is not finite, or the volume collapses.
+
+    A volume drift ``|V/V0 − 1|`` beyond ``max_volume_drift`` fails the state too.
 
     Also keeps the largest area change and volume drift over every accepted
     state (``step_area_change``, ``step_volume_drift`` in the summary) and
@@ -150,9 +158,10 @@ class AreaRunaway(StopRule):
     failure = True
 
     def __init__(self, area0: float, volume0: float, max_change: float = MAX_AREA_CHANGE,
-                 warn_volume: float = 1e-3):
+                 warn_volume: float = 1e-3, max_volume_drift: float = MAX_VOLUME_DRIFT):
         self.A0, self.V0 = float(area0), float(volume0)
         self.max_change, self.warn_volume = float(max_change), float(warn_volume)
+        self.max_volume_drift = float(max_volume_drift)
         self.area_change = 0.0
         self.volume_drift = 0.0
         self._warned = False
@@ -161,7 +170,11 @@ class AreaRunaway(StopRule):
         rel = surface.area() / self.A0 - 1.0
         if not np.isfinite(rel) or rel > self.max_change:
             raise NumericalTrouble(f"area runaway (A/A0 - 1 = {rel:.3g})", t, None)
-        dv = abs(surface.volume() / self.V0 - 1.0)
+        ratio = surface.volume() / self.V0
+        dv = abs(ratio - 1.0)
+        if not dv <= self.max_volume_drift:
+            raise NumericalTrouble(f"volume collapse (V/V0 = {ratio:.3g}, drift beyond "
+                                   f"{self.max_volume_drift:g})", t, None)
         self.area_change = max(self.area_change, rel)
         self.volume_drift = max(self.volume_drift, dv)
         if dv > self.warn_volume and not self._warned:
