@@ -222,7 +222,10 @@ class Checkpoints(Handler):
         self.written = 0
 
     def on_start(self, sim):
+        fresh = self.grid.next is None
         self.grid.start(sim.t)
+        if fresh:  # the initial state: a run that fails at its first step keeps one too
+            self.write(sim)
 
     def on_step(self, sim):
         if self.grid.due(sim.t):
@@ -230,8 +233,9 @@ class Checkpoints(Handler):
             self.grid.advance(sim.t)
 
     def write(self, sim) -> None:
+        dt_next = sim.info.dt_next if sim.info is not None else sim.stepper.dt
         write_checkpoint(self.directory, dict(
-            t=sim.t, state=sim.state, dt_next=sim.info.dt_next, steps=sim.steps,
+            t=sim.t, state=sim.state, dt_next=dt_next, steps=sim.steps,
             wall_time_s=sim.wall_time, problem=sim.problem.state(),
             handlers={h.name: h.state() for h in sim.handlers if h.state()}))
         self.written += 1

@@ -151,7 +151,14 @@ def test_resume_equals_uninterrupted_run(tmp_path):
                              "-o", str(out)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
-    while not (out / "checkpoint.h5").exists() and proc.poll() is None:
+
+    def checkpoint_t():  # the initial state's checkpoint comes first (t = 0)
+        try:
+            return read_checkpoint(out)["t"]
+        except (OSError, KeyError):
+            return -1.0
+
+    while checkpoint_t() < 0.1 and proc.poll() is None:
         assert time.monotonic() < deadline
         time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)
