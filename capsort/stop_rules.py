@@ -15,7 +15,8 @@ Failure rules (``failure = True``: applied to every candidate state, raising
 :class:`capsort.stepping.NumericalTrouble`, so the state is never accepted
 and the run fails with the last good state kept):
 
-* :class:`AreaRunaway` — ``A/A0 − 1`` above a bound, or not finite;
+* :class:`ShapeRunaway` — ``A/A0 − 1`` above a bound, ``|V/V0 − 1|`` above another
+  (the enclosed fluid cannot leave), or either not finite;
 * :class:`LeftDomain` — a membrane node outside the fluid domain.
 
 Lengths in ``a``, times in the scene's unit.
@@ -34,7 +35,7 @@ from .stepping import NumericalTrouble
 if TYPE_CHECKING:  # pragma: no cover
     from .simulation import Simulation
 
-__all__ = ["StopRule", "OutletReached", "Stagnation", "SteadyState", "AreaRunaway",
+__all__ = ["StopRule", "OutletReached", "Stagnation", "SteadyState", "ShapeRunaway",
            "LeftDomain", "MAX_AREA_CHANGE", "MAX_VOLUME_DRIFT"]
 
 log = logging.getLogger("capsort")
@@ -145,8 +146,8 @@ class SteadyState(StopRule):
         return "steady" if win.max() - win.min() < self.tol else None
 
 
-class AreaRunaway(StopRule):
-    """Fail when ``A/A0 − 1`` exceeds ``max_change`` or is not finite, or the volume collapses.
+class ShapeRunaway(StopRule):
+    """Fail when ``A/A0 − 1`` exceeds ``max_change``, the volume collapses, or either is not finite.
 
     A volume drift ``|V/V0 − 1|`` beyond ``max_volume_drift`` fails the state too.
 

@@ -169,3 +169,31 @@ def test_stable_for_ten_shear_times(Ca):
     r, _ = run_shear(Ca, degree=12, t_end=10.0)
     assert r.summary["status"] == "done"
     assert r.summary["volume_drift"] < 1e-4, r.summary["volume_drift"]
+
+
+def test_the_initial_checkpoint_resumes_to_the_same_run(tmp_path):
+    """A run keeps a checkpoint of its initial state (so one that fails at its first step
+    still has one); resuming from it, with no later checkpoint written, repeats the run
+    step for step: same step count and the same D to round-off."""
+    import json
+
+    import yaml
+
+    from capsort.cli import main
+    from capsort.io.checkpoint import read_checkpoint
+
+    case = tmp_path / "shear.yaml"
+    case.write_text(yaml.safe_dump({
+        "scene": {"kind": "shear"}, "capsule": {"Ca": 0.05, "Cb": 0.0},
+        "numerics": {"degree": 8, "t_end": 0.5},
+        "output": {"checkpoint_every": 10.0, "snapshot_every": 0.25, "vtk": False,
+                   "figures": False, "progress": "none"}}))
+    run = tmp_path / "run"
+    assert main(["run", str(case), "-o", str(run)]) == 0
+    full = json.loads((run / "summary.json").read_text())
+    assert read_checkpoint(run)["t"] == 0.0
+    (run / "summary.json").unlink()
+    assert main(["resume", str(run)]) == 0
+    again = json.loads((run / "summary.json").read_text())
+    assert again["steps"] == full["steps"]
+    assert abs(again["taylor_D"] - full["taylor_D"]) < 1e-12

@@ -144,17 +144,17 @@ def test_stepper_steps_like_integrate_and_reuses_the_derivative():
 
 
 def test_area_and_volume_rules_fail_a_runaway_or_collapsed_state():
-    """``AreaRunaway`` rejects ``A/A0 − 1 > 5`` and a volume drift beyond 20 % (the
+    """``ShapeRunaway`` rejects ``A/A0 − 1 > 5`` and a volume drift beyond 20 % (the
     enclosed fluid cannot leave: a capsule held by the kinematic contact limiter ran on
     to V/V0 = 0.24 before the volume rule), and keeps the largest drift it accepted."""
     from types import SimpleNamespace
 
-    from capsort.stop_rules import MAX_VOLUME_DRIFT, AreaRunaway
+    from capsort.stop_rules import MAX_VOLUME_DRIFT, ShapeRunaway
 
     def surface(area, volume):
         return SimpleNamespace(area=lambda: area, volume=lambda: volume)
 
-    rule = AreaRunaway(area0=4.0, volume0=2.0)
+    rule = ShapeRunaway(area0=4.0, volume0=2.0)
     rule.check_state(1.0, surface(8.0, 2.0 * (1 - 0.9 * MAX_VOLUME_DRIFT)))
     assert rule.volume_drift == pytest.approx(0.9 * MAX_VOLUME_DRIFT)
     with pytest.raises(NumericalTrouble, match="volume collapse"):

@@ -36,7 +36,7 @@ from ..io.case import CaseError, default_outlet_station
 from ..membrane import Membrane
 from ..simulation import Simulation, TimeStepping
 from ..stiffness import MembraneStiffness
-from ..stop_rules import AreaRunaway, LeftDomain, OutletReached, Stagnation
+from ..stop_rules import LeftDomain, OutletReached, ShapeRunaway, Stagnation
 from ..study.stages import stage_stations, stage_values
 from .meshes import build_mesh, stokes_operator
 
@@ -163,7 +163,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     if background.has_flow:
         sim.add(OutletReached(station))
     sim.add(Stagnation(STAGNATION_WINDOW, STAGNATION_DISTANCE))
-    sim.add(AreaRunaway(ref.area(), ref.volume())).add(LeftDomain(flow.inside))
+    sim.add(ShapeRunaway(ref.area(), ref.volume())).add(LeftDomain(flow.inside))
     sim.extra_summary.update(scene=scene.kind, fe_unknowns=int(op.n_u + op.n_p),
                              ggem_alpha=alpha, ggem_cutoff=cutoff, ggem_edge_length=h)
     sim.setup_s = time.perf_counter() - t0

@@ -35,7 +35,7 @@ from ..handlers import Checkpoints, Handler, ProgressReport, Series, Snapshots
 from ..membrane import Membrane
 from ..simulation import Simulation, TimeStepping
 from ..stiffness import MembraneStiffness
-from ..stop_rules import AreaRunaway, SteadyState
+from ..stop_rules import ShapeRunaway, SteadyState
 
 __all__ = ["setup", "simple_shear", "SHEAR_DT_MAX", "SHEAR_RTOL"]
 
@@ -99,7 +99,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     if out is not None:
         sim.add(Checkpoints(out, o.checkpoint_every))
     sim.add(ProgressReport(progress))
-    sim.add(AreaRunaway(ref.area(), ref.volume()))
+    sim.add(ShapeRunaway(ref.area(), ref.volume()))
     if nm.steady_tol is not None:
         sim.add(SteadyState(nm.steady_tol))
     sim.extra_summary.update(scene="shear")
