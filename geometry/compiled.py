@@ -82,6 +82,8 @@ def normal_projection(P, A, B, C, corner_normals, candidates, Q0, d0, iterations
         found[p] = False
         for j in range(candidates.shape[1]):
             t = candidates[p, j]
+            if t < 0:  # the padding of a short candidate row
+                break
             a0, a1, a2 = A[t, 0], A[t, 1], A[t, 2]
             e10, e11, e12 = B[t, 0] - a0, B[t, 1] - a1, B[t, 2] - a2
             e20, e21, e22 = C[t, 0] - a0, C[t, 1] - a1, C[t, 2] - a2
@@ -222,12 +224,13 @@ def bvh_closest(P, A, B, C, lo, hi, child, span, order, best, Q, tri):
 
     Depth-first, the nearer child first; a node is skipped when its box is
     no nearer than the best distance so far, so every triangle that could be
-    nearer is tried.
+    nearer is tried.  ``best`` comes in as each point's search radius (``inf``
+    for no limit; a known upper bound prunes from the root): a point with no
+    triangle nearer keeps it and its ``tri`` is left as it came.
     """
     stack = np.empty(2 * lo.shape[0] + 2, dtype=np.int64)
     for p in range(P.shape[0]):
         px, py, pz = P[p, 0], P[p, 1], P[p, 2]
-        best[p] = np.inf
         stack[0] = 0
         top = 1
         while top > 0:

@@ -60,11 +60,25 @@ def _pseudo_normals(points, tri, face_normal):
     return out
 
 
-#: Triangles (nearest centroids to the closest point) searched for the normal
-#: projection of :meth:`BoundaryDistance.smooth_query`.
+#: Triangles (nearest centroids to the closest point's triangle) searched for
+#: the normal projection of :meth:`BoundaryDistance.smooth_query`.
 SMOOTH_CANDIDATES = 12
 #: Newton iterations of the normal projection (from the closest point).
 PROJECTION_ITERATIONS = 6
+
+
+def _projection_candidates(centroids: np.ndarray) -> np.ndarray:
+    """Per triangle, where its points' normal projections are sought ``(n, 1 + k)``.
+
+    The triangle itself first (the usual holder), then the
+    :data:`SMOOTH_CANDIDATES` nearest centroids to its own: the foot point of
+    the normal projection lies within a triangle or two of the closest point.
+    A table built once, in place of a neighbour search per query point.
+    """
+    k = min(SMOOTH_CANDIDATES + 1, len(centroids))
+    near = np.asarray(cKDTree(centroids).query(centroids, k=k)[1], dtype=np.int64)
+    near = near.reshape(len(centroids), -1)[:, 1:]  # the nearest is the triangle itself
+    return np.ascontiguousarray(np.column_stack([np.arange(len(centroids)), near]))
 
 
 class BoundaryDistance:
@@ -104,29 +118,33 @@ class BoundaryDistance:
         self.upper = np.maximum(np.maximum(self.A, self.B), self.C).max(axis=0)
         centroids = (self.A + self.B + self.C) / 3
         self.A, self.B, self.C = (np.ascontiguousarray(V) for V in (self.A, self.B, self.C))
-        self.tree = cKDTree(centroids)  # the normal projection's candidates
+        self._candidates = _projection_candidates(centroids)
         from .compiled import build_bvh  # numba loads on first use
 
         self._bvh = build_bvh(self.A, self.B, self.C)
         # One-entry memo: within one velocity evaluation the repulsion and the
         # contact limiter ask for the same nodes (as distinct arrays).
-        self._memo: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._memo: tuple[np.ndarray, ...] | None = None
 
-    def query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def query(self, points: np.ndarray, bound=np.inf) -> tuple[np.ndarray, np.ndarray]:
         """Distances ``(n,)`` and unit vectors ``(n, 3)`` from the closest wall point.
 
-        Units of the mesh (``a``).
+        Units of the mesh (``a``).  Points with no wall nearer than ``bound`` (a
+        scalar or one per point) get ``inf`` and a zero vector (a finite bound
+        prunes the search: ask for no more than is used).
         """
         P = np.atleast_2d(np.asarray(points, dtype=float))
-        if self._memo is not None and np.array_equal(self._memo[0], P):
+        if (self._memo is not None and np.array_equal(self._memo[3], bound)
+                and np.array_equal(self._memo[0], P)):
             return self._memo[1].copy(), self._memo[2].copy()
-        d, Q, _ = self._closest(P)
-        v = P - Q
-        n = v / np.maximum(d, 1e-300)[:, None]
-        self._memo = (P.copy(), d, n)
+        d, Q, _ = self._closest(P, bound)
+        n = np.zeros_like(P)
+        hit = np.isfinite(d)
+        n[hit] = (P[hit] - Q[hit]) / np.maximum(d[hit], 1e-300)[:, None]
+        self._memo = (P.copy(), d, n, np.array(bound, dtype=float))
         return d.copy(), n.copy()
 
-    def smooth_query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def smooth_query(self, points: np.ndarray, bound=np.inf) -> tuple[np.ndarray, np.ndarray]:
         """Heights ``(n,)`` and unit normals ``(n, 3)`` that vary smoothly along the surface.
 
         The faceted surface's own normal (:meth:`query`) is constant on a facet and
@@ -147,22 +165,26 @@ class BoundaryDistance:
         (the point is off to the side of the patch, round an edge) the closest
         point is used, its interpolated normal turning to the geometric one
         between 20° and 40° apart.
+
+        Points with no triangle nearer than ``bound`` get ``h = inf`` and a zero
+        normal (a finite bound prunes the search).
         """
         P = np.atleast_2d(np.asarray(points, dtype=float))
-        d, Q, tri = self._closest(P)
-        if len(P) == 0:
-            return d, Q
-        cand = self.tree.query(Q, k=min(SMOOTH_CANDIDATES, len(self.A)))[1]
-        # the nearest triangle first (the usual holder), then the nearest centroids
-        cand = np.column_stack([tri, np.array(cand, dtype=np.int64).reshape(len(P), -1)])
+        h, n = np.full(len(P), np.inf), np.zeros_like(P)
+        d, Q, tri = self._closest(P, bound)
+        hit = np.flatnonzero(np.isfinite(d))
+        if hit.size == 0:
+            return h, n
+        P, d, Q, tri = P[hit], d[hit], Q[hit], tri[hit]
         from .compiled import normal_projection
 
-        h, n, found = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.bool_)
+        hh, nn, found = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.bool_)
         normal_projection(np.ascontiguousarray(P), self.A, self.B, self.C, self._corner_normals,
-                          np.ascontiguousarray(cand), np.ascontiguousarray(Q), d,
-                          PROJECTION_ITERATIONS, h, n, found)
+                          self._candidates[tri], np.ascontiguousarray(Q), d,
+                          PROJECTION_ITERATIONS, hh, nn, found)
         side = np.flatnonzero(~found)  # off to the side of the patch: the closest point
-        h[side], n[side] = self._closest_point_normals(P[side], Q[side], tri[side], d[side])
+        hh[side], nn[side] = self._closest_point_normals(P[side], Q[side], tri[side], d[side])
+        h[hit], n[hit] = hh, nn
         return h, n
 
     def _closest_point_normals(self, P, Q, tri, d):
@@ -179,8 +201,11 @@ class BoundaryDistance:
         n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
         return np.einsum("ij,ij->i", P - Q, n), n
 
-    def signed_query(self, points: np.ndarray) -> np.ndarray:
+    def signed_query(self, points: np.ndarray, bound=np.inf) -> np.ndarray:
         """Signed distance ``(n,)`` to the nearest triangle: > 0 on the fluid side.
+
+        ``bound`` (a scalar or one per point) must be an upper bound of each
+        point's distance (it prunes the search); a point found farther raises.
 
         The side is that of the *pseudo-normal* of the closest point's feature
         (Bærentzen & Aanæs, IEEE TVCG 11, 2005): the triangle's normal inside
@@ -192,7 +217,9 @@ class BoundaryDistance:
         obstacle's rear corners: points 0.7 above them had −0.7).
         """
         P = np.atleast_2d(np.asarray(points, dtype=float))
-        d, Q, tri = self._closest(P)
+        d, Q, tri = self._closest(P, bound)
+        if not np.all(np.isfinite(d)):
+            raise ValueError("signed_query: a point farther from the walls than its bound")
         lam = _barycentric(Q, self.A[tri], self.B[tri], self.C[tri])
         on = lam < 1e-9  # which barycentric coordinates vanish: edge or vertex
         feature = np.zeros(len(P), dtype=np.int64)  # 0: the face itself
@@ -203,14 +230,21 @@ class BoundaryDistance:
         side = np.einsum("ij,ij->i", P - Q, self._sign_normals[tri, feature])
         return np.where(side < 0.0, -d, d)
 
-    def _closest(self, P):
-        """Distance, closest point and nearest triangle of each point (exact)."""
+    def _closest(self, P, bound=np.inf):
+        """Distance, closest point and nearest triangle of each point (exact).
+
+        Within ``bound`` (a scalar or one per point): a point with no triangle
+        nearer gets ``d = inf`` and ``tri = -1``.
+        """
         P = np.ascontiguousarray(np.atleast_2d(np.asarray(P, dtype=float)))
-        d, Q, tri = np.empty(len(P)), np.empty_like(P), np.zeros(len(P), dtype=np.int64)
+        d = np.empty(len(P))
+        d[:] = bound
+        Q, tri = np.zeros_like(P), np.full(len(P), -1, dtype=np.int64)
         if len(P):
             from .compiled import bvh_closest
 
             bvh_closest(P, self.A, self.B, self.C, *self._bvh, d, Q, tri)
+        d[tri < 0] = np.inf
         return d, Q, tri
 
     def __call__(self, points: np.ndarray) -> float:

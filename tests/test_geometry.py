@@ -519,6 +519,20 @@ def test_boundary_distance_equals_brute_force_on_the_device_walls():
     exact = np.concatenate([_brute_force_distance(chunk, A, B, C)
                             for chunk in np.array_split(P, 8)])
     assert np.max(np.abs(walls.query(P)[0] - exact)) < 1e-12
+    # A search radius prunes without changing what it finds: exact within it, inf
+    # beyond; the same with one radius per point, and for the signed distance.
+    d, n = walls.query(P, bound=0.6)
+    within = exact < 0.6
+    assert np.max(np.abs(d[within] - exact[within])) < 1e-12
+    assert np.all(np.isinf(d[~within])) and np.all(n[~within] == 0.0)
+    radius = rng.uniform(0.2, 2.0, len(P))
+    d = walls.query(P, bound=radius)[0]
+    within = exact < radius
+    assert np.max(np.abs(d[within] - exact[within])) < 1e-12 and np.all(np.isinf(d[~within]))
+    signed = walls.signed_query(P)
+    assert np.array_equal(walls.signed_query(P, bound=exact * (1 + 1e-9) + 1e-12), signed)
+    with pytest.raises(ValueError, match="bound"):
+        walls.signed_query(P, bound=0.5 * exact)
 
 
 def test_boundary_distance_is_exact_near_walls():

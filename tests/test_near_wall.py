@@ -282,8 +282,9 @@ class _PlanePatch:
     def box_distance(self, P):
         return np.zeros(len(P))
 
-    def smooth_query(self, P):
-        return (P - self.x0) @ self.n, np.broadcast_to(self.n, P.shape).copy()
+    def smooth_query(self, P, bound=np.inf):
+        h = (P - self.x0) @ self.n
+        return np.where(h < bound, h, np.inf), np.broadcast_to(self.n, P.shape).copy()
 
 
 class _SolidBeyondY4:
@@ -291,7 +292,7 @@ class _SolidBeyondY4:
     ends there, as the straight wall ends at the diffuser): a mirror point above
     (x, 4) lies ``(y − 4) · clip(0.6 − x, 0, 1)`` deep."""
 
-    def signed_query(self, P):
+    def signed_query(self, P, bound=np.inf):
         return -(P[:, 1] - 4.0) * np.clip(0.6 - P[:, 0], 0.0, 1.0)
 
 

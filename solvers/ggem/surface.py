@@ -163,7 +163,15 @@ class SurfaceGGEM:
             return None
         levels = self.contact_levels
         heights = [np.pi / (self.contact_spacing * q) for q in levels]  # H_k: finest h served
-        d = images.walls.query(near.points)[0]
+        # parents of level k + 1: the level-k nodes within reach[k + 1] of a wall
+        reach = [np.inf] + [4.0 * heights[k] + 3.0 * np.pi / levels[k - 1]
+                            for k in range(1, len(levels))]
+        # How far each level's distances are used (farther: inf, the search pruned):
+        # level 0 for its own weight (up to 2 H_0) and its children's reach; a finer
+        # level k's weight vanishes beyond 2 H_{k-1}.
+        used = [max(2.0 * heights[k] if k == 0 else 2.0 * heights[k - 1],
+                    reach[k + 1] if k + 1 < len(levels) else 0.0) for k in range(len(levels))]
+        d = images.walls.query(near.points, used[0])[0]
         if len(levels) == 1 or float(np.min(d)) >= 2.0 * heights[0]:
             return None  # the 2p grid alone is fine enough for every source
         Y, F, planes = [], [], []
@@ -171,14 +179,13 @@ class SurfaceGGEM:
         index = np.arange(len(points))  # the level's nodes (flat indices into its grid)
         for k, q in enumerate(levels):
             if k > 0:
-                reach = 4.0 * heights[k] + 3.0 * np.pi / levels[k - 1]
-                parents = index[d < reach]
+                parents = index[d < reach[k]]
                 if parents.size == 0:
                     break
                 index = child_nodes(levels[k - 1], q, parents)
                 points, w, f = surf.quadrature(q, traction, nodes=index)
                 forces = f.T * w[:, None]
-                d = images.walls.query(points)[0]
+                d = images.walls.query(points, used[k])[0]
             finest = k == len(levels) - 1
             weight = level_weight(d, heights[k], heights[k - 1] if k else None, finest)
             keep = np.flatnonzero(weight > 0.0)

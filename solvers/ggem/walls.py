@@ -171,6 +171,11 @@ def image_weight(height: np.ndarray, h_full: float, h_max: float) -> np.ndarray:
     return 0.5 * (1.0 + np.cos(np.pi * s))
 
 
+#: A mirror point's distance to the walls is at most this many times its source's
+#: height (see :func:`image_planes`).
+MIRROR_REACH = 1.5
+
+
 def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
                  merge_deg: tuple[float, float] = (20.0, 60.0), walls=None) -> ImagePlanes:
     """Images of the sources about every wall patch within ``h_max``.
@@ -203,7 +208,7 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
         near = np.flatnonzero(patch.box_distance(sources) < h_max)
         if near.size == 0:
             continue
-        d, n = patch.smooth_query(sources[near])
+        d, n = patch.smooth_query(sources[near], bound=h_max)
         keep = (d > 0.0) & (d < h_max)
         rows.append((near[keep], d[keep], n[keep]))
     if not rows:
@@ -217,7 +222,11 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
     # singularity near a wall would wreck the wall data.  Fade images whose mirror
     # lies less than a quarter of their height inside the solid (all of them at 3/4).
     walls = _NearestOf(patches) if walls is None else walls
-    depth = -walls.signed_query(sources[src] - 2.0 * h[:, None] * nrm)
+    # The foot point is a wall point within 1.5 h of the mirror point (h exactly from a
+    # normal projection; the closest point's distance, below h / cos 40°, off a patch's
+    # side: BoundaryDistance.smooth_query), so the search stops there.
+    depth = -walls.signed_query(sources[src] - 2.0 * h[:, None] * nrm,
+                                bound=MIRROR_REACH * h * (1.0 + 1e-9) + 1e-12)
     s = np.clip((depth / h - 0.25) / 0.5, 0.0, 1.0)
     w *= s * s * (3.0 - 2.0 * s)
     # Merge duplicates: two images of one source about near-parallel planes are one
@@ -387,22 +396,23 @@ class _NearestOf:
     def __init__(self, patches):
         self.patches = patches
 
-    def query(self, points):
+    def query(self, points, bound=np.inf):
         P = np.atleast_2d(points)
         best = np.full(len(P), np.inf)
         nrm = np.zeros_like(P)
         for patch in self.patches:
-            d, n = patch.query(P)
+            d, n = patch.query(P, bound)
             better = d < best
             best[better], nrm[better] = d[better], n[better]
         return best, nrm
 
-    def signed_query(self, points):
+    def signed_query(self, points, bound=np.inf):
         """Signed distance to the nearest patch (> 0 in the fluid)."""
         P = np.atleast_2d(points)
         best = np.full(len(P), np.inf)
         for patch in self.patches:
-            s = patch.signed_query(P)
-            better = np.abs(s) < np.abs(best)
-            best[better] = s[better]
+            d = patch.query(P, bound)[0]  # the patches the bound reaches
+            near = np.flatnonzero(d < np.abs(best))
+            if near.size:
+                best[near] = patch.signed_query(P[near], d[near] * (1.0 + 1e-9) + 1e-12)
         return best
