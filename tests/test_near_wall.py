@@ -101,6 +101,42 @@ def test_blocked_cutoff_sums_equal_the_all_pairs_loop(monkeypatch):
         np.testing.assert_allclose(blocked, direct, rtol=0, atol=1e-13 * np.abs(direct).max())
 
 
+def test_coarse_blend_sums_over_every_pair_equal_the_weighted_loop():
+    """The coarse side of a fine/coarse blend over every pair, ``Σ (1 − w(r)) K``, is
+    summed as the vectorised ``Σ K`` minus the few pairs within the blend radius,
+    ``Σ_{r < ρ} w K``; the Oseen part and the images equal the loop that weights every
+    pair, to round-off.  Sources over the plane z = 0 and targets in the fluid above it
+    (as the wall DOFs are), at least 0.02 from any source, and three on sources (which
+    both skip): the pairs within the radius cancel, so the difference is the round-off
+    of the nearest pairs' terms."""
+    from scipy.spatial import cKDTree
+
+    from capsort.solvers.ggem import pairs
+    from capsort.solvers.ggem.walls import Blend
+
+    rng = np.random.default_rng(9)
+    n, m = 300, 400
+    y = rng.uniform([-1.0, -1.0, 0.05], [1.0, 1.0, 1.0], (n, 3))
+    F = rng.normal(size=(n, 3))
+    planes = ImagePlanes(np.arange(n), y[:, 2].copy(), np.tile([0.0, 0.0, 1.0], (n, 1)),
+                         rng.uniform(0.2, 1.0, n))
+    x = rng.uniform([-1.5, -1.5, 0.0], [1.5, 1.5, 1.5], (m, 3))
+    x = np.vstack([y[:3], x[cKDTree(y).query(x)[0] > 0.02]])
+    coarse = Blend(0.4, 2)
+    scale = 1.0 / (8.0 * np.pi)
+    ref = np.zeros((len(x), 3))
+    pairs.local_velocity_all(ref, *pairs.contiguous(x, y, F), 0.0, 1e300, scale, 0.4, 2, 1e-12)
+    got = local_velocity(y, F, x, 0.0, np.inf, pair_weight=coarse)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+    ref = np.zeros((len(x), 3))
+    pairs.image_velocity(ref, *pairs.contiguous(x, planes.mirrors(y), F * planes.weight[:, None],
+                                                planes.normal, planes.height),
+                         1e300, scale, 0.4, 2)
+    got = wall_image_velocity(y, F, planes, x, pair_weight=coarse)
+    assert np.abs(got - wall_image_velocity(y, F, planes, x)).max() > 1e-3 * np.abs(ref).max()
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
 def test_vectorised_oseen_sum_is_the_oseen_tensor():
     """The imaged sources' Oseen part (α = 0, no cut-off) by the vectorised loop equals
     the numpy Oseen sum, a target on a source skipped in both."""

@@ -275,9 +275,14 @@ def local_velocity(
         out = np.zeros((len(points), 3))
         mode, radius = (0, 1.0) if pair_weight is None else (pair_weight.mode,
                                                                pair_weight.radius)
-        if alpha == 0.0 and mode == 0 and not np.isfinite(cutoff):  # vectorised Oseen sum
+        if alpha == 0.0 and mode != 1 and not np.isfinite(cutoff):  # vectorised Oseen sum
             oseen_velocity_dense(out, *columns(points, sources, forces),
                                  1.0 / (8.0 * np.pi * mu), float(self_tol))
+            if mode == 2:  # Σ (1 − w) G = Σ G − Σ_{r < radius} w G
+                points, sources, forces = contiguous(points, sources, forces)
+                out -= cutoff_sum(local_velocity_all, np.zeros_like(out), points,
+                                  (sources, forces), (0.0, float(radius), 1.0 / (8.0 * np.pi * mu),
+                                                      float(radius), 1, float(self_tol)), radius)
             return out
         points, sources, forces = contiguous(points, sources, forces)
         return cutoff_sum(local_velocity_all, out, points, (sources, forces),

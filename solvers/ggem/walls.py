@@ -338,15 +338,20 @@ def wall_image_velocity(sources, forces, planes: ImagePlanes, points, cutoff: fl
 
     F = np.asarray(forces, dtype=float)[planes.source] * planes.weight[:, None]
     mode, radius = (0, 1.0) if pair_weight is None else (pair_weight.mode, pair_weight.radius)
-    if mode == 0 and not np.isfinite(cutoff):  # every pair, unweighted: vectorised
+    scale = 1.0 / (8.0 * np.pi * mu)
+    if mode != 1 and not np.isfinite(cutoff):  # every pair: vectorised
         image_velocity_dense(out, *columns(points, planes.mirrors(sources), F, planes.normal,
-                                           planes.height), 1.0 / (8.0 * np.pi * mu))
+                                           planes.height), scale)
+        if mode == 2:  # Σ (1 − w) B = Σ B − Σ_{r < radius} w B: the few pairs in range
+            points, *per_image = contiguous(points, planes.mirrors(sources), F, planes.normal,
+                                            planes.height)
+            out -= cutoff_sum(image_velocity, np.zeros_like(out), points, per_image,
+                              (float(radius), scale, float(radius), 1), radius)
         return out
     points, *per_image = contiguous(points, planes.mirrors(sources), F, planes.normal,
                                     planes.height)
     return cutoff_sum(image_velocity, out, points, per_image,
-                      (float(min(cutoff, 1e300)), 1.0 / (8.0 * np.pi * mu), float(radius),
-                       mode), cutoff)
+                      (float(min(cutoff, 1e300)), scale, float(radius), mode), cutoff)
 
 
 class WallImages:
