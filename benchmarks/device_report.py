@@ -8,7 +8,8 @@ For each run it reads ``case.yaml``, ``summary.json`` and ``result.h5`` and prin
 one row: resolution (degree, mesh ``h_max/h_min``, measured edge length behind
 α), status, ``outlet_dy`` at the case's station and the centroid's ``y`` where it
 crosses each ``--stations`` x (linear interpolation of the time series: this is
-how moving the outlet station is measured without another run), wall time,
+how moving the outlet station is measured without another run), the closest
+approach to a wall, the largest area ratio and the volume drift, wall time,
 steps, right-hand sides, seconds per right-hand side, and the split of that cost
 (FE solve, smoothed-force assembly, wall data = local velocity at the wall
 DOFs, local sum, free-space global sum, singular single layer, undisturbed
@@ -50,6 +51,8 @@ def row(run: Path, stations) -> dict:
                 stations={x: station_crossing_y(series["centroid"], x) for x in stations},
                 wall_s=loop, steps=s.get("steps"), rhs=n, s_per_rhs=loop / n, split=split,
                 volume_restored=s.get("volume_restored"), fe_unknowns=s.get("fe_unknowns"),
+                volume_drift=s.get("volume_drift"), closest=s.get("min_wall_distance"),
+                area=s.get("max_area_change"), message=s.get("message"),
                 stages=stage_values(series, stage_stations(case.scene, s["outlet_station"])))
 
 
@@ -60,7 +63,8 @@ def fmt(v, spec):
 def markdown(rows, stations) -> str:
     head = (["run", "Ca", "h_ini", "p", "mesh", "tol", "inlet", "stop", "outlet_dy"]
             + [f"y(x={x:g})" for x in stations]
-            + ["wall s", "steps", "RHS", "s/RHS", "vol. restored"]
+            + ["closest", "max A/A0 − 1", "max vol. drift", "wall s", "steps", "RHS", "s/RHS",
+               "vol. restored"]
             + [name for name, _ in SPLIT] + ["other"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -68,11 +72,14 @@ def markdown(rows, stations) -> str:
                  f"{r['step_tol']:g}", f"{r['inlet']:g}", str(r["status"]),
                  fmt(r["outlet_dy"], ".3f")]
         cells += [fmt(r["stations"][x], ".3f") for x in stations]
+        cells += [fmt(r["closest"], ".3f"), fmt(r["area"], ".2f"), fmt(r["volume_drift"], ".2%")]
         cells += [f"{r['wall_s']:.0f}", str(r["steps"]), str(r["rhs"]),
                   f"{r['s_per_rhs']:.2f}", fmt(r["volume_restored"], ".3f")]
         cells += [f"{100 * r['split'][name]:.0f}%" for name, _ in SPLIT]
         cells += [f"{100 * r['split']['other']:.0f}%"]
         lines.append("| " + " | ".join(cells) + " |")
+    failed = [r for r in rows if r["status"] not in ("outlet", "t_end", "stagnation", "steady")]
+    lines += [""] + [f"- {r['run']}: {r['message']}" for r in failed if r["message"]]
     return "\n".join(lines) + "\n"
 
 
