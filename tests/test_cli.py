@@ -75,6 +75,8 @@ def test_overrides_apply_and_validate():
         ("scene: {kind: mesh}\n", "scene.file"),
         ("scene: {kind: mesh, file: nowhere.msh}\n", "nowhere.msh"),
         ("numerics: {degree: two}\n", "numerics.degree"),
+        ("numerics: {ggem_alpha: -1}\n", "numerics.ggem_alpha"),
+        ("scene: {z_periodic: true}\nnumerics: {ggem_alpha: 0}\n", "numerics.ggem_alpha"),
         ("scene: [1, 2\n", "not valid YAML"),
     ],
 )

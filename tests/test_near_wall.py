@@ -195,6 +195,26 @@ def test_images_keep_the_split_accurate_down_to_a_fiftieth_of_a_radius(wall_box,
         assert blake_error(plain, d, [0.0, 0.0, 1.0]) > 0.3
 
 
+def test_free_space_split_leaves_the_fe_only_the_walls_reflection(wall_box):
+    """α = 0, the split's free-space limit: the local kernel is the whole Oseen tensor,
+    nothing is smoothed onto the mesh, and the FE carries only the wall's reflection.
+    Against Blake (rms, parallel/normal force): with the images at d = 0.1 exact to
+    round-off as with α h = 0.71 (measured 0.00/0.00 %; tolerance 2.5 % as above); and a
+    force at d = 1.5, beyond the images (plain split), 0.06/0.19 % against 0.44/0.83 % with
+    α h = 0.71: the FE error of the smoothed part is gone and only that of the smooth
+    reflection is left.  Asserted: below 0.5 % and below half the α h = 0.71 error."""
+    op, h, patches = wall_box
+    alpha = default_alpha(h)
+    free = GGEMSolver(op, 0.0, images=WallImages(patches, h_max=3.0 * h))
+    assert free.cutoff == np.inf and not np.any(free.body_force(np.zeros((1, 3)), np.ones((1, 3))))
+    for F in ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]):
+        assert blake_error(free, 0.1, F) < 0.025, F
+    plain_free, plain = GGEMSolver(op, 0.0), GGEMSolver(op, alpha, 3.0 / alpha)
+    for F in ([1.0, 0.0, 0.0], [0.0, 0.0, 1.0]):
+        e0, e = blake_error(plain_free, 1.5, F), blake_error(plain, 1.5, F)
+        assert e0 < 0.005 and e0 < 0.5 * e, (F, e0, e)
+
+
 @pytest.fixture(scope="module")
 def step_mesh():
     """An L-shaped closed container, [0, 4]² × [0, 2] less the block [0, 2] × [2, 4] × [0, 2]:

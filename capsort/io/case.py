@@ -160,7 +160,9 @@ class Numerics(_Section):
     steady_tol: Positive | None = None
     # None = automatic: on for meshed scenes (device, duct, mesh), off for shear.
     volume_correction: bool | None = None
-    ggem_alpha: Positive | None = None
+    # GGEM splitting parameter α (1/a); None: from the mesh; 0: the split's free-space
+    # limit (the FE carries only the walls' reflection; not on periodic meshes)
+    ggem_alpha: NonNegative | None = None
     ggem_cutoff: Positive | None = None
     # α follows the mesh about the capsule (never sharper than at the obstacle's gap;
     # solvers.ggem.parameters.LocalAlpha); ignored with an explicit ggem_alpha
@@ -242,6 +244,9 @@ class Case(_Section):
             raise ValueError(
                 f"scene.duct_height: {s.duct_height:g} is too low for a capsule of radius 1"
             )
+        if self.numerics.ggem_alpha == 0.0 and s.z_periodic:
+            raise ValueError("numerics.ggem_alpha: 0 (the free-space split) needs a mesh "
+                             "without periodic faces (scene.z_periodic: true)")
         return self
 
 

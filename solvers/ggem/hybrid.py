@@ -109,9 +109,15 @@ class GGEMSolver:
         FE Stokes operator of the device; ``None`` for free space (no mesh).
     alpha : float
         Splitting parameter (``1/a``); with a mesh choose it from the local mesh
-        size (:func:`capsort.solvers.ggem.parameters.ggem_parameters`).
+        size (:func:`capsort.solvers.ggem.parameters.ggem_parameters`).  ``0`` is
+        the split's free-space limit: the local kernel is the whole Oseen tensor,
+        nothing is smoothed onto the mesh, and the FE carries only the walls'
+        reflection of the free-space flow (its Dirichlet data, at every wall DOF;
+        not on a periodic mesh, whose lattice sum of Oseen tensors the FE
+        would have to carry).
     cutoff : float, optional
-        Radius of the local sum and of the force smoothing, default ``4/α``.
+        Radius of the local sum and of the force smoothing, default ``4/α``
+        (``inf`` at ``α = 0``).
     mu : float
         Viscosity; with a mesh it must equal ``op.viscosity``.
     images : WallImages, optional
@@ -125,7 +131,13 @@ class GGEMSolver:
                  mu: float = 1.0, images: WallImages | None = None):
         self.op = op
         self.alpha = float(alpha)
-        self.cutoff = default_cutoff(alpha) if cutoff is None else float(cutoff)
+        if self.alpha < 0.0:
+            raise ValueError(f"alpha = {alpha} < 0")
+        self.free_space = self.alpha == 0.0
+        self.cutoff = (np.inf if self.free_space else default_cutoff(alpha)) if cutoff is None \
+            else float(cutoff)
+        if self.free_space:
+            self.cutoff = np.inf  # the whole Oseen tensor is local
         self.mu = float(mu)
         self.images = images
         self._last = None
@@ -133,7 +145,10 @@ class GGEMSolver:
             return
         if abs(op.viscosity - self.mu) > 1e-12 * max(1.0, self.mu):
             raise ValueError(f"mu={mu} differs from the operator's viscosity {op.viscosity}")
-        self.assembler = SmoothedForceAssembler(
+        if self.free_space and getattr(op, "periodic", False):
+            raise ValueError("alpha = 0 (the free-space split) needs a mesh without periodic "
+                             "faces: the FE would carry a lattice sum of Oseen tensors")
+        self.assembler = None if self.free_space else SmoothedForceAssembler(
             op.mesh, op.basis_u.element_dofs, op.n_u, self.alpha, self.cutoff)
         # Dirichlet DOFs share points (three components per node): evaluate u_l once
         # per distinct point.
@@ -153,6 +168,8 @@ class GGEMSolver:
         Nothing built once depends on them: the operator, the wall points and
         the element trees stay (:class:`capsort.solvers.ggem.parameters.LocalAlpha`).
         """
+        if self.free_space or alpha <= 0.0:
+            raise ValueError("set_alpha: a positive α, on a solver built with one")
         self.alpha, self.cutoff = float(alpha), float(cutoff)
         if self.op is not None:
             self.assembler.alpha, self.assembler.cutoff = self.alpha, self.cutoff
@@ -322,6 +339,8 @@ class GGEMSolver:
         The imaged fraction ``c_j`` needs none: its whole half-space field is in
         the short range (:meth:`short_range`).
         """
+        if self.free_space:  # α = 0: nothing is smoothed onto the mesh
+            return np.zeros(self.op.n_u)
         if not isinstance(pf, PointForces):
             pf = self.point_forces(pf, forces)
         pf = self._with_images(pf)

@@ -362,7 +362,7 @@ def global_free_velocity(sources, forces, points, alpha: float, mu: float = 1.0)
     sources, forces, points = (np.atleast_2d(np.asarray(a, dtype=float))
                                for a in (sources, forces, points))
     out = np.zeros((len(points), 3))
-    if len(sources) and len(points):
+    if len(sources) and len(points) and alpha > 0.0:  # G_g vanishes at α = 0
         global_velocity_all(out, *contiguous(points, sources, forces), float(alpha),
                             1.0 / (8.0 * np.pi * mu))
     return out

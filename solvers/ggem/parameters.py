@@ -73,6 +73,8 @@ def ggem_parameters(mesh, alpha: float | None = None, cutoff: float | None = Non
     """
     h = median_edge_length(mesh.points, mesh.tets, center, radius, exclude)
     a = float(alpha) if alpha is not None else default_alpha(h)
+    if a == 0.0:  # the free-space split: the whole Oseen tensor is local
+        return a, np.inf, h
     return a, (float(cutoff) if cutoff is not None else MESH_CUTOFF / a), h
 
 
