@@ -7,9 +7,10 @@ the obstacle)::
     OMP_NUM_THREADS=1 python benchmarks/bench_rhs_cost.py RUN_DIR [RUN_DIR ...] [--calls 5]
         [--set numerics.wall_image_range=2.0]
 
-Writes ``benchmarks/results/rhs_cost.md``.  For each state, the case is set up
-twice (``numerics.wall_images`` false / true, nothing else changed), one
-right-hand side is evaluated to warm up (numba compilation, caches), then
+Writes ``benchmarks/results/rhs_cost.md`` (``--name``: another file name).  For
+each state, the case is set up twice (``numerics.wall_images`` false / true,
+nothing else changed), one right-hand side is evaluated to warm up (numba
+compilation, caches), then
 ``--calls`` are timed; the parts are those of
 :class:`capsort.solvers.ggem.SurfaceGGEM` (``timings``), the membrane load and
 the rest are ``other``.
@@ -61,6 +62,7 @@ def main(argv=None):
     ap.add_argument("--set", dest="overrides", action="append", default=[],
                     metavar="KEY.PATH=VALUE", help="case override for both timings")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
+    ap.add_argument("--name", default="rhs_cost", help="the table's file name (without .md)")
     a = ap.parse_args(argv)
     head = "| state | wall gap | images | s per RHS | " + " | ".join(PARTS) + " | other |"
     lines = ["# Cost of a right-hand side with and without the near-wall images", "",
@@ -79,7 +81,7 @@ def main(argv=None):
         lines.append(f"| | | on / off | {ratio:.2f} |" + " |" * (len(PARTS) + 1))
         print("\n".join(lines[-3:]), flush=True)
     a.out.mkdir(parents=True, exist_ok=True)
-    write_text(a.out / "rhs_cost.md", "\n".join(lines) + "\n")
+    write_text(a.out / f"{a.name}.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
