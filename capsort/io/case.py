@@ -160,12 +160,13 @@ class Numerics(_Section):
     steady_tol: Positive | None = None
     # None = automatic: on for meshed scenes (device, duct, mesh), off for shear.
     volume_correction: bool | None = None
-    # GGEM splitting parameter α (1/a); None: from the mesh; 0: the split's free-space
-    # limit (the FE carries only the walls' reflection; not on periodic meshes)
-    ggem_alpha: NonNegative | None = None
+    # GGEM splitting parameter α (1/a): 0 is the split's free-space limit (nothing smoothed
+    # onto the mesh, the FE carries only the walls' reflection; not on periodic meshes);
+    # "mesh": α h = 1/√2 from the measured edges; None (auto): 0, or "mesh" when periodic
+    ggem_alpha: NonNegative | Literal["mesh"] | None = None
     ggem_cutoff: Positive | None = None
-    # α follows the mesh about the capsule (never sharper than at the obstacle's gap;
-    # solvers.ggem.parameters.LocalAlpha); ignored with an explicit ggem_alpha
+    # with α from the mesh: α follows the mesh about the capsule (never sharper than at
+    # the obstacle's gap; solvers.ggem.parameters.LocalAlpha)
     ggem_local_alpha: bool = True
     solver: Literal["auto", "minres", "direct"] = "auto"
     wall_repulsion: NonNegative = 100.0  # short-range wall repulsion strength (0: off)
@@ -186,6 +187,21 @@ class Numerics(_Section):
     contact_max_degree: Annotated[int, Field(ge=8, le=8192)] = 256
     nthreads: Annotated[int, Field(ge=1, le=64)] = 1
 
+
+    def ggem_alpha_for(self, periodic: bool) -> float | str:
+        """The splitting parameter a scene uses: a number, or ``"mesh"`` (the edge rule).
+
+        The default is the free-space split (``α = 0``), measured against the edge
+        rule (``α h = 1/√2``) on the device: it carries none of the smoothed
+        forces' FE error (a force beyond the wall images: 0.06/0.19 % from Blake
+        against 0.44/0.83 %; a floppy capsule's volume drift through the diffuser
+        3× smaller) at 0.6–0.7× the cost of a right-hand side
+        (``benchmarks/results/free_space_split.md``).  A periodic mesh needs the
+        edge rule: its FE would otherwise carry a lattice sum of Oseen tensors.
+        """
+        if self.ggem_alpha is not None:
+            return self.ggem_alpha
+        return "mesh" if periodic else 0.0
 
     def volume_correction_for(self, scene_kind: str) -> bool:
         """Whether the volume is restored after every step in a scene of this kind.
@@ -244,7 +260,7 @@ class Case(_Section):
             raise ValueError(
                 f"scene.duct_height: {s.duct_height:g} is too low for a capsule of radius 1"
             )
-        if self.numerics.ggem_alpha == 0.0 and s.z_periodic:
+        if self.numerics.ggem_alpha == 0 and s.z_periodic:
             raise ValueError("numerics.ggem_alpha: 0 (the free-space split) needs a mesh "
                              "without periodic faces (scene.z_periodic: true)")
         return self
@@ -257,7 +273,10 @@ def format_validation_error(err: ValidationError, source: str, known: str = "") 
     ``known`` (e.g. ``"base, set, vary"``) is listed after an unknown key.
     """
     first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"])
+    # the key path only: pydantic also names the union member that failed
+    # ("ggem_alpha.constrained-float"), which is no key of the file
+    loc = ".".join(str(p) for p in first["loc"]
+                   if isinstance(p, int) or not any(c in str(p) for c in "-["))
     msg = first["msg"].removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":
         return f"{source}: {loc}: unknown key" + (f" ({known})" if known else "")

@@ -118,10 +118,11 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     # the corners' h_edge zone is left out of h: α must suit the elements the
     # smoothed forces meet along the whole path (h_min), not its finest spot
     probe, exclude = alpha_probe(scene, center), edge_zone(mesh.params)
-    alpha, cutoff, h = ggem_parameters(mesh, nm.ggem_alpha, nm.ggem_cutoff, *probe,
-                                       exclude=exclude)
+    choice = nm.ggem_alpha_for(bool(getattr(op, "periodic", False)))
+    alpha, cutoff, h = ggem_parameters(mesh, None if choice == "mesh" else choice,
+                                       nm.ggem_cutoff, *probe, exclude=exclude)
     local_alpha = None
-    if nm.ggem_local_alpha and nm.ggem_alpha is None:
+    if nm.ggem_local_alpha and choice == "mesh":
         local_alpha = LocalAlpha(mesh, alpha, cutoff, probe[0], exclude=exclude)
     sl = SingleLayer(nm.degree, nthreads=nm.nthreads)
     walls = BoundaryDistance(mesh, "wall")
