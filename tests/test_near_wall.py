@@ -238,16 +238,20 @@ def test_no_image_keeps_its_mirror_point_in_the_fluid(step_mesh):
     that patch's image about the edge line puts its mirror point in the fluid (the source
     (1, 1.5, 1): mirror (3, 2.5, 1)), a singularity beside the walls that once made the
     device's wall data ten times too large near its diffuser corner.  Every image kept
-    must have its mirror at least a quarter of its height inside the solid, and the
+    must have its mirror at least half its height inside the solid (an image whose
+    mirror lies just behind another face makes the wall data steep there), and the
     source keeps its image about the face it is by."""
     patches = [BoundaryDistance(step_mesh, "wall", triangles=t)
                for t in smooth_patches(step_mesh)]
     images = WallImages(patches, h_max=1.5)
-    y = np.array([[1.0, 1.5, 1.0], [1.5, 1.0, 0.8], [0.5, 1.8, 1.2], [1.9, 0.5, 1.0]])
+    # the last source's image about the face y = 2 has its mirror 0.38 h deep, just
+    # under the top face (kept with weight 0.16 when a quarter of h sufficed)
+    y = np.array([[1.0, 1.5, 1.0], [1.5, 1.0, 0.8], [0.5, 1.8, 1.2], [1.9, 0.5, 1.0],
+                  [1.716, 1.247, 1.693]])
     planes = images.planes(y)
     mirrors = planes.mirrors(y)
     depth = -images.walls.signed_query(mirrors)
-    assert np.all(depth >= 0.25 * planes.height - 1e-9), (depth, planes.height)
+    assert np.all(depth >= 0.5 * planes.height - 1e-9), (depth, planes.height)
     by_face = (planes.source == 0) & (np.abs(planes.normal[:, 1] + 1.0) < 1e-9)
     assert np.isclose(planes.weight[by_face].sum(), 1.0), planes.weight[planes.source == 0]
     # and the signed distance itself: the fluid side of the faces is positive

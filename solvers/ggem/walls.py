@@ -174,6 +174,9 @@ def image_weight(height: np.ndarray, h_full: float, h_max: float) -> np.ndarray:
 #: A mirror point's distance to the walls is at most this many times its source's
 #: height (see :func:`image_planes`).
 MIRROR_REACH = 1.5
+#: An image's weight rises from 0 to 1 as its mirror point's depth in the solid goes
+#: from these fractions of its height (:func:`image_planes`).
+MIRROR_DEPTH = (0.5, 1.0)
 
 
 def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
@@ -218,16 +221,21 @@ def image_planes(patches, sources: np.ndarray, h_full: float, h_max: float,
     nrm = np.concatenate([r[2] for r in rows])
     w = image_weight(h, h_full, h_max)
     # An image about a patch's edge can put its mirror point in the fluid (a source
-    # by the straight wall before a diffuser, seen from the diffuser's patch): such a
-    # singularity near a wall would wreck the wall data.  Fade images whose mirror
-    # lies less than a quarter of their height inside the solid (all of them at 3/4).
+    # by the straight wall before a diffuser, seen from the diffuser's patch), or just
+    # behind another patch: a singularity that near a wall makes the wall data vary
+    # on a scale no element resolves (measured: a no-slip residual of 0.07-0.14 U rms
+    # between the wall DOFs by a capsule pressed on the obstacle, mirrors of sources
+    # by the duct's straight wall lying behind the diffuser's; 0.02-0.04 with this).
+    # So an image has its full weight only where its mirror is as deep in the solid
+    # as its height (its own plane the nearest wall: on a plane, or a curved patch
+    # away from its edges), none below half that depth, a smooth ramp between.
     walls = _NearestOf(patches) if walls is None else walls
     # The foot point is a wall point within 1.5 h of the mirror point (h exactly from a
     # normal projection; the closest point's distance, below h / cos 40°, off a patch's
     # side: BoundaryDistance.smooth_query), so the search stops there.
     depth = -walls.signed_query(sources[src] - 2.0 * h[:, None] * nrm,
                                 bound=MIRROR_REACH * h * (1.0 + 1e-9) + 1e-12)
-    s = np.clip((depth / h - 0.25) / 0.5, 0.0, 1.0)
+    s = np.clip((depth / h - MIRROR_DEPTH[0]) / (MIRROR_DEPTH[1] - MIRROR_DEPTH[0]), 0.0, 1.0)
     w *= s * s * (3.0 - 2.0 * s)
     # Merge duplicates: two images of one source about near-parallel planes are one
     # image seen from two patches; the farther one loses the part the nearer one
