@@ -134,10 +134,10 @@ class GGEMSolver:
         if self.alpha < 0.0:
             raise ValueError(f"alpha = {alpha} < 0")
         self.free_space = self.alpha == 0.0
-        self.cutoff = (np.inf if self.free_space else default_cutoff(alpha)) if cutoff is None \
-            else float(cutoff)
-        if self.free_space:
-            self.cutoff = np.inf  # the whole Oseen tensor is local
+        if self.free_space:  # the whole Oseen tensor is local
+            self.cutoff = np.inf
+        else:
+            self.cutoff = default_cutoff(alpha) if cutoff is None else float(cutoff)
         self.mu = float(mu)
         self.images = images
         self._last = None
