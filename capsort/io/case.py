@@ -195,9 +195,10 @@ class Numerics(_Section):
         rule (``α h = 1/√2``) on the device: it carries none of the smoothed
         forces' FE error (a force beyond the wall images: 0.06/0.19 % from Blake
         against 0.44/0.83 %; a floppy capsule's volume drift through the diffuser
-        3× smaller) at 0.6–0.7× the cost of a right-hand side
-        (``benchmarks/results/free_space_split.md``).  A periodic mesh needs the
-        edge rule: its FE would otherwise carry a lattice sum of Oseen tensors.
+        3× smaller) at 0.72× the cost of a right-hand side without the wall images
+        and 0.78–0.89× with them (``benchmarks/results/free_space_split.md``).  A
+        periodic mesh needs the edge rule: its FE would otherwise carry a lattice
+        sum of Oseen tensors.
         """
         if self.ggem_alpha is not None:
             return self.ggem_alpha

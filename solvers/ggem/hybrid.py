@@ -133,7 +133,6 @@ class GGEMSolver:
         self.alpha = float(alpha)
         if self.alpha < 0.0:
             raise ValueError(f"alpha = {alpha} < 0")
-        self.free_space = self.alpha == 0.0
         if self.free_space:  # the whole Oseen tensor is local
             self.cutoff = np.inf
         else:
@@ -161,6 +160,11 @@ class GGEMSolver:
         self._periodic = bool(getattr(op, "periodic", False))
         if self._periodic:
             self._period = float(op.domain.period)
+
+    @property
+    def free_space(self) -> bool:
+        """Whether this is the split's free-space limit, ``α = 0``."""
+        return self.alpha == 0.0
 
     def set_alpha(self, alpha: float, cutoff: float) -> None:
         """Change ``α`` and the cut-off between calls (the split is exact for any ``α``).

@@ -420,12 +420,16 @@ class _NearestOf:
         return best, nrm
 
     def signed_query(self, points, bound=np.inf):
-        """Signed distance to the nearest patch (> 0 in the fluid)."""
+        """Signed distance to the nearest patch (> 0 in the fluid).
+
+        ``bound`` is accepted for the interface of
+        :meth:`capsort.geometry.distance.BoundaryDistance.signed_query` and not
+        used: it bounds the distance to the nearest patch, not to each one.
+        """
         P = np.atleast_2d(points)
         best = np.full(len(P), np.inf)
         for patch in self.patches:
-            d = patch.query(P, bound)[0]  # the patches the bound reaches
-            near = np.flatnonzero(d < np.abs(best))
-            if near.size:
-                best[near] = patch.signed_query(P[near], d[near] * (1.0 + 1e-9) + 1e-12)
+            s = patch.signed_query(P)
+            better = np.abs(s) < np.abs(best)
+            best[better] = s[better]
         return best
