@@ -79,7 +79,7 @@ class CapsuleProblem:
     body_force : (3,) array, optional
         Total external force on the capsule in units of ``6πμaU``.
     contact : object, optional
-        ``contact.coefficients(points, u) -> alm``: a kinematic limiter applied
+        ``contact.coefficients(surface, u) -> alm``: a kinematic limiter applied
         to the projected velocity (:class:`capsort.contact.ContactLimiter`).
     repulsion : object, optional
         ``repulsion.traction(points) -> (n, 3)`` added to the membrane load
@@ -166,7 +166,7 @@ class CapsuleProblem:
         u = self.velocity(surf)
         if self.contact is None or not np.all(np.isfinite(u)):
             return self.grid.analysis(u, self.nthreads)
-        return self.contact.coefficients(surf.points(), u)
+        return self.contact.coefficients(surf, u)
 
     def spectral_radius(self, t: float, coeffs: np.ndarray) -> float:
         return self.stiffness(t, coeffs)

@@ -94,14 +94,19 @@ class ContactLimiter:
     changes the velocity of the whole capsule — the unavoidable price of a
     global (spectral) representation, and the same as a repulsive force would.
 
-    Caveat: the constraint is kinematic, not a Stokes flow, so it does not
-    conserve the enclosed volume (it removes inflow at the contact without the
-    compensating lubrication-pressure flow elsewhere).  At the device's coarse
-    test resolution (degree 8, Ca = 0.3) the volume fell by a further ~15 %
-    while it acted at the obstacle's rear corner; ``numerics.volume_correction``
-    (on by default in meshed scenes) restores it after every step, and the
-    summary reports the volume put back (``volume_restored``).  The repulsion
-    (a force) stops most approaches before the limiter has to act.
+    Volume: a kinematic constraint is not a Stokes flow.  The pushes alone
+    remove inflow at the contact without the flow that the lubrication
+    pressure drives elsewhere, and so shrink the capsule: a stiff capsule
+    passing the obstacle's rear corner lost 0.65 % of its volume in 0.4 flow
+    times there, with the flow's own flux averaging zero (probe of
+    2026-12-23; before ``numerics.volume_correction`` topped it up).  The
+    correction is therefore made flux-free (``conserve_volume``): a uniform
+    normal velocity ``c N`` on the nodes outside the band (weight ``1 − w``;
+    ``N`` the capsule's outward normal) returns the pushes' flux, ``c`` fixed
+    so that the *projected* correction has zero flux ``∮ δv·N dA``.  Its
+    small effect on the band nodes enters the complementarity problem, which
+    is re-solved with it (a fixed point, converged in 2–3 passes because the
+    band is a few nodes).
 
     Parameters
     ----------
@@ -109,13 +114,20 @@ class ContactLimiter:
     range_ : float
         ``d0`` (units ``a``), the repulsion range.
     grid : capsort.geometry.surface.SphericalGrid
+    nthreads : int
+    conserve_volume : bool
+        Make the correction flux-free (above); ``False`` gives the bare pushes.
     """
 
-    def __init__(self, walls, range_: float, grid, nthreads: int = 1):
+    PASSES = 5  # fixed-point passes of the compensation (2-3 suffice; see above)
+
+    def __init__(self, walls, range_: float, grid, nthreads: int = 1,
+                 conserve_volume: bool = True):
         self.walls = walls
         self.d0 = float(range_)
         self.grid = grid
         self.nthreads = nthreads
+        self.conserve_volume = bool(conserve_volume)
         self._P = None
         self.active = 0  # nodes corrected at the last call (diagnostics)
 
@@ -129,11 +141,11 @@ class ContactLimiter:
             self._P = R.reshape(n, n).T.copy()
         return self._P
 
-    def coefficients(self, X: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Coefficients of the limited velocity; ``X (n, 3)`` nodes, ``u (3, ntheta, nphi)``."""
+    def coefficients(self, surf, u: np.ndarray) -> np.ndarray:
+        """Coefficients of the limited velocity of the capsule ``surf``; ``u (3, ntheta, nphi)``."""
         alm = self.grid.analysis(u, self.nthreads)
         self.active = 0
-        d, n = self.walls.query(X)
+        d, n = self.walls.query(surf.points())
         w = np.clip((self.d0 - d) / (0.5 * self.d0), 0.0, 1.0)
         band = np.flatnonzero(w > 0)
         if band.size == 0:
@@ -155,8 +167,38 @@ class ContactLimiter:
         self.active = int(np.count_nonzero(mu))
         if self.active == 0:
             return alm
-        U[band] += (mu / wq)[:, None] * nb
+        lam = mu / wq  # push speeds along n_j
+        if self.conserve_volume:
+            lam, comp = self._flux_free(surf, band, w, nb, wq, Mq, target - vn0, lam)
+            U += comp
+        U[band] += lam[:, None] * nb
         return self.grid.analysis(U.T.reshape(u.shape), self.nthreads)
+
+    def _flux_free(self, surf, band, w, nb, wq, Mq, r, lam):
+        """Push speeds ``lam`` and the compensation ``c (1 − w) N`` of zero projected flux.
+
+        The flux of the projected nodal field ``δU`` is ``Σ_j g_j·δU_j`` with
+        ``g = Pᵀ (N dA)``.  ``c`` follows from the pushes; the pushes are then
+        re-solved with the compensation's wall-normal speed at the band nodes
+        added to the free velocity (``r`` is the LCP's right-hand side without
+        it), and so on.
+        """
+        P = self.P
+        N = surf.normal.reshape(3, -1).T
+        g = P.T @ (N * surf.weights().reshape(-1, 1))
+        m = (1.0 - w)[:, None] * N
+        flux_m = float(np.sum(g * m))
+        gn = np.einsum("ij,ij->i", g[band], nb)  # flux per unit push speed along n_j
+        pm_n = np.einsum("ij,ij->i", P[band] @ m, nb)  # speed along n_j per unit c
+        c = -float(gn @ lam) / flux_m
+        for _ in range(self.PASSES):
+            lam = solve_lcp(Mq, r - c * pm_n) / wq
+            c_new = -float(gn @ lam) / flux_m  # zero flux for the pushes now taken
+            converged = abs(c_new - c) <= 1e-3 * abs(c_new)
+            c = c_new
+            if converged:
+                break
+        return lam, c * m
 
 
 def solve_lcp(M: np.ndarray, r: np.ndarray, tol: float = 1e-10) -> np.ndarray:

@@ -25,6 +25,9 @@ from .symmetry import mirror_y
 from .user_mesh import gmsh_session, model_to_domain_mesh, set_mesh_size_options
 
 OBSTACLE_SHAPES = ("semicircle", "none")
+# Width of the ``h_obstacle`` band (units a): a capsule's radius, so that a
+# capsule sliding along the obstacle has its near half inside it.
+OBSTACLE_BAND = 1.0
 
 
 def validate_device_params(
@@ -132,6 +135,7 @@ def build_device(
     refine_halfwidth: float = 2.5,
     obstacle_offset: float = 0.0,
     h_edge: float | None = None,
+    h_obstacle: float | None = None,
     edge_radius: float = 0.0,
     verbose: bool = False,
 ) -> DomainMesh:
@@ -180,6 +184,13 @@ def build_device(
         capsule passing a corner within a fraction of ``h_min`` leaves a wall
         remainder that varies on its distance to the corner, which the plane
         images cannot take (no finite image system exists for a 90° wedge).
+    h_obstacle : float, optional
+        Element size within :data:`OBSTACLE_BAND` of the obstacle's surface,
+        graded to ``h_min`` at :data:`capsort.geometry.box.SIZE_GROWTH`; default
+        ``h_min`` there.  A capsule sliding along the obstacle lies inside that
+        band, and the P2 flow's pointwise divergence there (Taylor–Hood is
+        divergence-free only weakly, an error ``O(h²)``) is what changes its
+        volume (``benchmarks/results/fe_divergence.md``).
     obstacle_offset : float
         Lateral offset ``ε`` of the obstacle's centre from ``y = 0`` (a
         fabrication imperfection).  With ``ε = 0`` the half ``y >= 0`` is meshed
@@ -226,10 +237,11 @@ def build_device(
         if not 0.0 < edge_radius < 0.5 * min(r, r * xi):
             raise ValueError(f"edge_radius={edge_radius} must lie in (0, radius/2)")
         params["edge_radius"] = edge_radius
-    if h_edge is not None:  # likewise
-        if not h_edge > 0:
-            raise ValueError(f"h_edge={h_edge} must be positive")
-        params["h_edge"] = float(h_edge)
+    for key, value in (("h_edge", h_edge), ("h_obstacle", h_obstacle)):  # likewise
+        if value is not None:
+            if not value > 0:
+                raise ValueError(f"{key}={value} must be positive")
+            params[key] = float(value)
     params["size_growth"] = SIZE_GROWTH
     z0 = -H / 2
     y_out = W / 2 + L_d * tan
@@ -295,7 +307,9 @@ def build_device(
         )
         if h_edge is not None and has_obstacle:
             fields.append(_edge_size_field(gmsh, r, offset, edge_radius, h_edge, h_min))
-        set_mesh_size_options(gmsh, min(h_min, h_edge or h_min), h_max)
+        if h_obstacle is not None and has_obstacle:
+            fields.append(_band_size_field(gmsh, obstacle_faces, h_obstacle, h_min))
+        set_mesh_size_options(gmsh, min(h_min, h_edge or h_min, h_obstacle or h_min), h_max)
         fmin = gmsh.model.mesh.field.add("Min")
         gmsh.model.mesh.field.setNumbers(fmin, "FieldsList", fields)
         gmsh.model.mesh.field.setAsBackgroundMesh(fmin)
@@ -388,6 +402,23 @@ def _edge_size_field(gmsh, r: float, y0: float, edge_radius: float, h_edge: floa
     for key, value in (("InField", dist), ("SizeMin", h_edge), ("SizeMax", h_min),
                        ("DistMin", h_edge), ("DistMax", _edge_grading(h_edge, h_min)),
                        ("StopAtDistMax", 1)):
+        field.setNumber(f, key, value)
+    return f
+
+
+def _band_size_field(gmsh, faces, h_band: float, h_min: float) -> int:
+    """Size ``h_band`` within :data:`OBSTACLE_BAND` of the surfaces ``faces``, graded to ``h_min``.
+
+    Silent beyond its reach (``StopAtDistMax``, as :func:`_edge_size_field`).
+    """
+    field = gmsh.model.mesh.field
+    dist = field.add("Distance")
+    field.setNumbers(dist, "SurfacesList", faces)
+    field.setNumber(dist, "Sampling", 60)
+    f = field.add("Threshold")
+    reach = OBSTACLE_BAND + max(h_min - h_band, 0.0) / SIZE_GROWTH
+    for key, value in (("InField", dist), ("SizeMin", h_band), ("SizeMax", h_min),
+                       ("DistMin", OBSTACLE_BAND), ("DistMax", reach), ("StopAtDistMax", 1)):
         field.setNumber(f, key, value)
     return f
 

@@ -224,7 +224,7 @@ class _PlaneWall:
 
 
 def _push_against_plane(limit_in_coefficients: bool, t_end: float = 1.5, strength: float = 100.0,
-                        speed: float = 1.0):
+                        speed: float = 1.0, conserve_volume: bool = True):
     """A Ca = 0.3 capsule driven toward the plane y = 0 by a uniform traction.
 
     Node velocity ``u = SL[f + f_push + f_rep]/Ca`` (free-space single layer;
@@ -264,7 +264,8 @@ def _push_against_plane(limit_in_coefficients: bool, t_end: float = 1.5, strengt
                 u = nodal_clamp(surf.points(), u)
             return SurfaceVelocity(u.T.reshape(surf.grid.shape), np.ones(len(u), bool))
 
-    contact = ContactLimiter(walls, d0, ref.sgrid) if limit_in_coefficients else None
+    contact = (ContactLimiter(walls, d0, ref.sgrid, conserve_volume=conserve_volume)
+               if limit_in_coefficients else None)
     prob = CapsuleProblem(ref, Membrane(ref), PushedFlow(), Ca, contact=contact,
                           repulsion=rep)
     lowest = [np.inf]
@@ -287,13 +288,22 @@ def test_contact_limiter_keeps_a_pushed_capsule_off_the_wall():
     far below 0.005.  The former clamp of the nodal velocity, undone by the
     projection on degree p (a node clamped to zero speed still moved at ~0.5 U
     after projection), lets the nodes through to 0.046 in the same test: that
-    is checked too, so the test fails if the limiter regresses to it.  (Volume
-    is not checked: a kinematic contact constraint is not divergence-free; in
-    the runs the repulsion, a force, does most of the work.)
+    is checked too, so the test fails if the limiter regresses to it.
+
+    Volume: the flow here is the free-space single layer, solenoidal up to its
+    quadrature, so what the capsule loses is the limiter's.  Its flux-free
+    correction keeps the volume within 0.2 % (measured: +0.02 %); the bare
+    pushes (``conserve_volume=False``) lose 28 %, checked to be over 10 % so
+    that the test fails if the compensation stops acting.
     """
     low, surf = _push_against_plane(True, t_end=0.8, strength=0.0)
     assert low > 0.075 - 0.005, low
     assert surf.centroid()[1] < 0.7  # it did reach the wall and flatten against it
+    V0 = 4.0 * np.pi / 3.0
+    assert abs(surf.volume() / V0 - 1.0) < 2e-3, surf.volume() / V0
+    low_bare, bare = _push_against_plane(True, t_end=0.8, strength=0.0, conserve_volume=False)
+    assert low_bare > 0.075 - 0.005, low_bare
+    assert bare.volume() / V0 - 1.0 < -0.1, bare.volume() / V0
     low_nodal, _ = _push_against_plane(False, t_end=0.8, strength=0.0)
     assert low_nodal < 0.06, low_nodal
 
@@ -310,7 +320,7 @@ def test_contact_limiter_changes_nothing_away_from_walls():
     rng = np.random.default_rng(1)
     u = rng.standard_normal((3,) + grid.shape)
     lim = ContactLimiter(_PlaneWall(), 0.15, grid)
-    assert np.array_equal(lim.coefficients(surf.points(), u), grid.analysis(u))
+    assert np.array_equal(lim.coefficients(surf, u), grid.analysis(u))
     assert lim.active == 0
 
 

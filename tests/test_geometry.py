@@ -605,6 +605,38 @@ def test_edge_size_refines_the_obstacles_rear_corners_only():
     assert h_edge == pytest.approx(h_plain, rel=0.1), (h_edge, h_plain)
 
 
+def test_obstacle_band_refines_the_obstacle_and_stops_at_its_reach():
+    """``h_obstacle`` sets the size of the obstacle's wall triangles (its curved
+    front) and leaves the side walls beside the obstacle, 2 from it, and the
+    diffuser's end at the plain mesh's sizes; without it the parameters (the
+    cache key) are those of before."""
+    from capsort.geometry.device import OBSTACLE_BAND
+
+    mesh = build_device(h_max=1.6, h_min=0.5, h_obstacle=0.3)
+    plain = build_device(h_max=1.6, h_min=0.5)
+    assert mesh.params["h_obstacle"] == 0.3 and "h_obstacle" not in plain.params
+
+    def edges(m, where):
+        t = m.boundaries["wall"]
+        c = m.points[t].mean(axis=1)
+        e = np.linalg.norm(m.points[t[:, 1]] - m.points[t[:, 0]], axis=1)
+        return e[where(c)]
+
+    def front(c):
+        return (np.abs(np.hypot(c[:, 0], c[:, 1]) - 2.0) < 0.05) & (c[:, 0] < -0.5)
+
+    def side_wall(c):  # y = ±4 beside the obstacle: 2 from it, beyond the band's reach
+        return (np.abs(np.abs(c[:, 1]) - 4.0) < 1e-9) & (c[:, 0] > -2.0) & (c[:, 0] < 0.0)
+
+    assert 2.0 > OBSTACLE_BAND + (0.5 - 0.3) / 0.3
+    assert np.median(edges(mesh, front)) < 1.3 * 0.3
+    assert np.median(edges(plain, front)) > 0.6 * 0.5
+    assert np.median(edges(mesh, side_wall)) == pytest.approx(
+        np.median(edges(plain, side_wall)), rel=0.15)
+    with pytest.raises(ValueError, match="h_obstacle"):
+        build_device(h_max=1.6, h_min=0.5, h_obstacle=0.0)
+
+
 def test_edge_radius_rounds_the_rear_corners():
     """``edge_radius`` fillets the obstacle's rear corners: the fluid gains
     ``2 ρ² (1 − π/4) H`` (the mesh's volume follows the exact one as closely as the

@@ -85,6 +85,8 @@ class MeshSize(_Section):
     refine_halfwidth: Positive = 2.5  # half-width of the refined corridor around y = 0
     # device only: element size at the obstacle's rear corners, graded to h_min (null: h_min)
     h_edge: Positive | None = None
+    # device only: element size within a radius of the obstacle, graded to h_min (null: h_min)
+    h_obstacle: Positive | None = None
     mirror_symmetric: bool = False  # duct only: mesh exactly symmetric about y = 0
 
 
@@ -410,6 +412,7 @@ def mesh_request(scene: Scene) -> tuple[str, dict]:
             h_min=m.h_min,
             refine_halfwidth=m.refine_halfwidth,
             **({"h_edge": m.h_edge} if m.h_edge is not None else {}),
+            **({"h_obstacle": m.h_obstacle} if m.h_obstacle is not None else {}),
         )
     if scene.kind == "duct":
         return "duct", dict(
