@@ -11,8 +11,9 @@ field's pointwise divergence there (Taylor–Hood is divergence-free only
 against P1 pressures).  For each snapshot from ``--first`` on, the flux (by a
 degree-30 quadrature of the shape, per flow time, in % of its volume) and the
 rms difference of ``u∞`` on the shape from that of a finer mesh (1.2/0.35,
-no grad-div), on the run's mesh with grad-div ``γ`` = 0, 1, 10, 100 and on the
-finer mesh with γ = 10.  Writes ``benchmarks/results/fe_divergence.md``.
+no grad-div), on the run's mesh with grad-div ``γ`` = 0, 1, 10, 100, on the
+finer mesh with γ = 10, and on the run's mesh refined within a radius of the
+obstacle (``scene.mesh.h_obstacle`` 0.35 and 0.25, γ = 0).  Writes ``benchmarks/results/fe_divergence.md``.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from capsort.solvers.flow import undisturbed_flow
 from capsort.solvers.stokes import StokesOperator
 
 FINE = ["scene.mesh.h_max=1.2", "scene.mesh.h_min=0.35"]
+BAND = {h: [f"scene.mesh.h_obstacle={h}"] for h in (0.35, 0.25)}
 QUADRATURE_DEGREE = 30
 
 
@@ -64,21 +66,24 @@ def main(argv=None):
     surfaces = snapshot_surfaces(a.run, a.first)
     shapes = [s.upsample(QUADRATURE_DEGREE) for s in surfaces]
     centres = [s.centroid() for s in surfaces]
-    ref, _, _ = flow_on_shapes(a.run, FINE, 0.0, shapes)
-    rows = [("1.2/0.35", 0.0, ref, None)]
+    ref, _, n = flow_on_shapes(a.run, FINE, 0.0, shapes)
+    rows = [(f"1.2/0.35 ({n / 1e3:.0f}k)", 0.0, ref, None)]
     for overrides, mesh, gamma in [((), "base", 0.0), ((), "base", 1.0), ((), "base", 10.0),
-                                   ((), "base", 100.0), (FINE, "1.2/0.35", 10.0)]:
-        res, _, _ = flow_on_shapes(a.run, overrides, gamma, shapes)
+                                   ((), "base", 100.0), (FINE, "1.2/0.35", 10.0),
+                                   (BAND[0.35], "base + h_obstacle 0.35", 0.0),
+                                   (BAND[0.25], "base + h_obstacle 0.25", 0.0)]:
+        res, _, n = flow_on_shapes(a.run, overrides, gamma, shapes)
         err = [float(np.sqrt(np.mean(np.sum((u - ur) ** 2, 1)) / np.mean(np.sum(ur**2, 1))))
                for (u, _), (ur, _) in zip(res, ref, strict=True)]
-        rows.append((mesh, gamma, res, err))
+        rows.append((f"{mesh} ({n / 1e3:.0f}k)", gamma, res, err))
     where = " · ".join(f"({c[0]:.2f}, {c[1]:.2f})" for c in centres)
     lines = ["# Volume flux of the FE flow through capsule shapes", "",
              f"Command: `OMP_NUM_THREADS=1 python benchmarks/bench_fe_divergence.py {a.run.name}"
              f" --first {a.first}`.  Shapes: the run's snapshots, centroids (x, y) {where}.",
              "Flux of the undisturbed flow u∞ through each shape (degree-30 quadrature), "
              "% of its volume per flow time; and the rms difference of u∞ on the shapes from "
-             "the 1.2/0.35 mesh without grad-div (relative, per shape).  Base mesh: the run's.",
+             "the 1.2/0.35 mesh without grad-div (relative, per shape).  Base mesh: the run's; "
+             "in brackets the FE unknowns.",
              "", "| mesh | grad-div γ | flux per shape (% / flow time) | rms difference from "
              "1.2/0.35, γ 0 |", "|---|---|---|---|"]
     for mesh, gamma, res, err in rows:

@@ -1,12 +1,14 @@
 """Contact safeguards at the walls: a short-range repulsion and a kinematic limiter.
 
-Both are stand-ins for unresolved lubrication films, off by default
-(``numerics.wall_repulsion: 0``): :class:`WallRepulsion` adds a repulsive
-traction to the membrane load (a force, so its flow is a Stokes flow);
-:class:`ContactLimiter` bounds the wall-ward speed of the *projected* node
-velocity in coefficient space (a clamp of the nodal velocity would be undone
-by the projection on degree ``p``), solving a small complementarity problem
-(:func:`solve_lcp`).  Both vanish identically when no node is within
+Both are stand-ins for unresolved lubrication films (``numerics.wall_repulsion``
+> 0 switches them on, ``numerics.contact_limiter`` the second):
+:class:`WallRepulsion` adds a repulsive traction to the membrane load (a
+force, so its flow is a Stokes flow); :class:`ContactLimiter` bounds the
+wall-ward speed of the *projected* node velocity in coefficient space (a
+clamp of the nodal velocity would be undone by the projection on degree
+``p``), solving a small complementarity problem (:func:`solve_lcp`), and
+returns the flux of its pushes elsewhere on the membrane so that it keeps
+the volume.  Both vanish identically when no node is within
 ``numerics.wall_repulsion_range`` of a wall.  Lengths in ``a``, tractions in
 ``Gs/a``.
 """

@@ -173,8 +173,8 @@ class Numerics(_Section):
     solver: Literal["auto", "minres", "direct"] = "auto"
     wall_repulsion: NonNegative = 100.0  # short-range wall repulsion strength (0: off)
     wall_repulsion_range: Positive = 0.15  # its range d0 (a)
-    # with the repulsion, the kinematic limiter of the projected velocity (not
-    # solenoidal: it removes inflow with no flow to balance it)
+    # with the repulsion, the kinematic limiter of the projected velocity (its pushes'
+    # flux returned as a uniform normal velocity elsewhere: it keeps the volume)
     contact_limiter: bool = True
     # near-wall short range (DESIGN §9): a source near a wall takes its whole half-space
     # (Oseen + Blake image) flow; the range in units of the wall's element size (in
