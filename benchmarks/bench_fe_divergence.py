@@ -13,7 +13,8 @@ degree-30 quadrature of the shape, per flow time, in % of its volume) and the
 rms difference of ``u∞`` on the shape from that of a finer mesh (1.2/0.35,
 no grad-div), on the run's mesh with grad-div ``γ`` = 0, 1, 10, 100, on the
 finer mesh with γ = 10, and on the run's mesh refined within a radius of the
-obstacle (``scene.mesh.h_obstacle`` 0.35 and 0.25, γ = 0).  Writes ``benchmarks/results/fe_divergence.md``.
+obstacle (``scene.mesh.h_obstacle`` 0.35 and 0.25, γ = 0).  Writes
+``benchmarks/results/fe_divergence.md``.
 """
 
 from __future__ import annotations
