@@ -181,7 +181,7 @@ def test_images_keep_the_split_accurate_down_to_a_fiftieth_of_a_radius(wall_box,
     """A point force at height d above the wall, Blake's velocity on the far faces: with the
     images the rms error against Blake stays at the split's far-field level at every d
     (measured 2026-12-23: 0.00/0.00 % at d = 0.4, 0.1 and 0.02, parallel/normal; 1.15/1.90 %
-    at 0.4 before the images' fade by mirror depth), where the plain split gives
+    at 0.4 with an earlier version of the images), where the plain split gives
     3.5/16 %, 36/158 %, 800/3200 % (checked too, so the test shows what the images fix).
     Tolerance 2.5 %:
     the plain split's error at α h = 0.71 is 0.5–0.7 % far from walls and twice that at the
