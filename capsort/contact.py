@@ -172,6 +172,7 @@ class ContactLimiter:
         lam = mu / wq  # push speeds along n_j
         if self.conserve_volume:
             lam, comp = self._flux_free(surf, band, w, nb, wq, Mq, target - vn0, lam)
+            self.active = int(np.count_nonzero(lam))  # the pushes finally taken
             U += comp
         U[band] += lam[:, None] * nb
         return self.grid.analysis(U.T.reshape(u.shape), self.nthreads)

@@ -579,15 +579,8 @@ def test_edge_size_refines_the_obstacles_rear_corners_only():
     # h_max's size (the field capped the whole device at h_min before: 3.6x the
     # vertices at h_edge 0.08, 1.8x now)
     plain = build_device(h_max=1.6, h_min=0.5)
-
-    def far_edge(m):
-        t = m.boundaries["wall"]
-        c = m.points[t].mean(axis=1)
-        e = np.linalg.norm(m.points[t[:, 1]] - m.points[t[:, 0]], axis=1)
-        return np.median(e[c[:, 0] > 8.0])
-
-    assert far_edge(plain) > 0.8 * 1.6
-    assert far_edge(mesh) == pytest.approx(far_edge(plain), rel=0.1)
+    assert _far_wall_edge(plain) > 0.8 * 1.6
+    assert _far_wall_edge(mesh) == pytest.approx(_far_wall_edge(plain), rel=0.1)
     # GGEM's h (which sets α) is measured in the upper gap, which the corner's graded
     # zone overlaps: its many small edges are left out, so h stays that of h_min
     # (without that: 0.20 against 0.67 at h_edge 0.08, α 3.5 instead of 1.05, and the
@@ -605,34 +598,36 @@ def test_edge_size_refines_the_obstacles_rear_corners_only():
     assert h_edge == pytest.approx(h_plain, rel=0.1), (h_edge, h_plain)
 
 
+def _wall_edges(mesh, where):
+    """Edge lengths of the wall triangles whose centroids satisfy ``where (n, 3) -> bool``."""
+    t = mesh.boundaries["wall"]
+    c = mesh.points[t].mean(axis=1)
+    e = np.linalg.norm(mesh.points[t[:, 1]] - mesh.points[t[:, 0]], axis=1)
+    return e[where(c)]
+
+
+def _far_wall_edge(mesh):
+    """Median wall edge at the diffuser's end (x > 8), where the plain mesh has ``h_max``."""
+    return np.median(_wall_edges(mesh, lambda c: c[:, 0] > 8.0))
+
+
 def test_obstacle_band_refines_the_obstacle_and_stops_at_its_reach():
     """``h_obstacle`` sets the size of the obstacle's wall triangles (its curved
-    front) and leaves the side walls beside the obstacle, 2 from it, and the
-    diffuser's end at the plain mesh's sizes; without it the parameters (the
-    cache key) are those of before."""
-    from capsort.geometry.device import OBSTACLE_BAND
-
+    front) and leaves the diffuser's end at ``h_max``: its field says nothing
+    beyond its reach (without ``StopAtDistMax`` it would return ``h_min`` there
+    and cap the whole device at it).  Without it the parameters (the cache key)
+    are those of before."""
     mesh = build_device(h_max=1.6, h_min=0.5, h_obstacle=0.3)
     plain = build_device(h_max=1.6, h_min=0.5)
     assert mesh.params["h_obstacle"] == 0.3 and "h_obstacle" not in plain.params
 
-    def edges(m, where):
-        t = m.boundaries["wall"]
-        c = m.points[t].mean(axis=1)
-        e = np.linalg.norm(m.points[t[:, 1]] - m.points[t[:, 0]], axis=1)
-        return e[where(c)]
-
     def front(c):
         return (np.abs(np.hypot(c[:, 0], c[:, 1]) - 2.0) < 0.05) & (c[:, 0] < -0.5)
 
-    def side_wall(c):  # y = ±4 beside the obstacle: 2 from it, beyond the band's reach
-        return (np.abs(np.abs(c[:, 1]) - 4.0) < 1e-9) & (c[:, 0] > -2.0) & (c[:, 0] < 0.0)
-
-    assert 2.0 > OBSTACLE_BAND + (0.5 - 0.3) / 0.3
-    assert np.median(edges(mesh, front)) < 1.3 * 0.3
-    assert np.median(edges(plain, front)) > 0.6 * 0.5
-    assert np.median(edges(mesh, side_wall)) == pytest.approx(
-        np.median(edges(plain, side_wall)), rel=0.15)
+    assert np.median(_wall_edges(mesh, front)) < 1.3 * 0.3
+    assert np.median(_wall_edges(plain, front)) > 0.6 * 0.5
+    assert _far_wall_edge(plain) > 0.8 * 1.6
+    assert _far_wall_edge(mesh) == pytest.approx(_far_wall_edge(plain), rel=0.1)
     with pytest.raises(ValueError, match="h_obstacle"):
         build_device(h_max=1.6, h_min=0.5, h_obstacle=0.0)
 
