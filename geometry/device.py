@@ -446,6 +446,52 @@ def edge_zone(params: dict):
     return inside
 
 
+def band_zone(params: dict, samples: int = 4000):
+    """Where ``h_obstacle`` refines the mesh: a predicate on points ``(n, 3) -> (n,) bool``.
+
+    True within the band field's reach (:func:`_band_size_field`) of the
+    obstacle's surface (in the plane: the obstacle spans the duct's height);
+    None for a device mesh without ``h_obstacle``.  The outline (the
+    half-ellipse and its flat back) is sampled ``samples`` times, so the reach
+    is met to its spacing (~0.003 a), on the generous side.
+    """
+    if params.get("builder") != "device" or "h_obstacle" not in params:
+        return None
+    from scipy.spatial import cKDTree
+
+    growth = params.get("size_growth", SIZE_GROWTH)
+    reach = OBSTACLE_BAND + max(params["h_min"] - params["h_obstacle"], 0.0) / growth
+    r, xi = params["obstacle_radius"], params.get("obstacle_stretch", 1.0)
+    y0 = params.get("obstacle_offset", 0.0)
+    theta = np.linspace(0.5 * np.pi, 1.5 * np.pi, samples // 2)
+    front = np.column_stack([r * xi * np.cos(theta), y0 + r * np.sin(theta)])
+    back = np.column_stack([np.zeros(samples // 2), np.linspace(y0 - r, y0 + r, samples // 2)])
+    outline = cKDTree(np.vstack([front, back]))
+    spacing = np.pi * r * max(xi, 1.0) / (samples // 2)
+
+    def inside(points):
+        return outline.query(np.asarray(points, dtype=float)[:, :2])[0] < reach + spacing
+
+    return inside
+
+
+def refined_zone(params: dict):
+    """The device's locally refined zones (``h_edge``, ``h_obstacle``) as one predicate.
+
+    None when the mesh has neither.  Used to keep their small elements out of
+    the measured ``h`` that sets GGEM's ``α``: ``α`` must suit the elements
+    the smoothed forces meet along the whole path (``h_min``), not the
+    finest spot (the band's edges set ``α`` 1.25 instead of 0.98 and the
+    stiff capsule's outlet_dy to 2.004 against 2.274).
+    """
+    zones = [z for z in (edge_zone(params), band_zone(params)) if z is not None]
+    if not zones:
+        return None
+    if len(zones) == 1:
+        return zones[0]
+    return lambda points: np.logical_or.reduce([z(points) for z in zones])
+
+
 def device_volume(params: dict) -> float:
     """Exact fluid volume of the device (units of ``a³``), for checks."""
     W, H = params["duct_width"], params["duct_height"]

@@ -585,17 +585,9 @@ def test_edge_size_refines_the_obstacles_rear_corners_only():
     # zone overlaps: its many small edges are left out, so h stays that of h_min
     # (without that: 0.20 against 0.67 at h_edge 0.08, α 3.5 instead of 1.05, and the
     # FE, at 0.5 along the path, lost a capsule 6 % of its volume per flow time).
-    import capsort
-    from capsort.geometry.device import edge_zone
-    from capsort.scenes.bounded import alpha_probe
-    from capsort.solvers.ggem import ggem_parameters
-
-    scene = capsort.load_case({"scene": {"kind": "device"}}).scene
-    h_plain = ggem_parameters(plain, None, None, *alpha_probe(scene, None))[2]
-    h_edge = ggem_parameters(mesh, None, None, *alpha_probe(scene, None),
-                             exclude=edge_zone(mesh.params))[2]
-    assert edge_zone(plain.params) is None
-    assert h_edge == pytest.approx(h_plain, rel=0.1), (h_edge, h_plain)
+    h_plain, h_all, h_kept = _gap_edge_lengths(plain, mesh)
+    assert h_all < 0.5 * h_plain
+    assert h_kept == pytest.approx(h_plain, rel=0.1), (h_kept, h_plain)
 
 
 def _wall_edges(mesh, where):
@@ -630,6 +622,24 @@ def test_obstacle_band_refines_the_obstacle_and_stops_at_its_reach():
     assert _far_wall_edge(mesh) == pytest.approx(_far_wall_edge(plain), rel=0.1)
     with pytest.raises(ValueError, match="h_obstacle"):
         build_device(h_max=1.6, h_min=0.5, h_obstacle=0.0)
+    # GGEM's h is measured in the upper gap, which the band fills to a third: its
+    # small edges are left out (refined_zone), so α stays that of h_min
+    h_plain, h_all, h_kept = _gap_edge_lengths(plain, mesh)
+    assert h_all < 0.9 * h_plain  # the band does change the gap's median edge
+    assert h_kept == pytest.approx(h_plain, rel=0.1), (h_kept, h_plain)
+
+
+def _gap_edge_lengths(plain, refined):
+    """GGEM's measured ``h`` in the upper gap: plain mesh, refined with and without the zones."""
+    import capsort
+    from capsort.geometry.device import refined_zone
+    from capsort.scenes.bounded import alpha_probe
+    from capsort.solvers.ggem import ggem_parameters
+
+    probe = alpha_probe(capsort.load_case({"scene": {"kind": "device"}}).scene, None)
+    assert refined_zone(plain.params) is None
+    return tuple(ggem_parameters(m, None, None, *probe, exclude=zone)[2] for m, zone in
+                 ((plain, None), (refined, None), (refined, refined_zone(refined.params))))
 
 
 def test_edge_radius_rounds_the_rear_corners():

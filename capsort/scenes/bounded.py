@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from capsort.geometry.device import edge_zone
+from capsort.geometry.device import refined_zone
 from capsort.geometry.distance import BoundaryDistance, smooth_patches
 from capsort.solvers.flow import undisturbed_flow
 from capsort.solvers.ggem import GGEMSolver, LocalAlpha, SurfaceGGEM, ggem_parameters
@@ -115,9 +115,9 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     mesh = op.domain  # the cached operator's own mesh object
     background = undisturbed_flow(op, mean_velocity=1.0)
     center = release_center(case)
-    # the corners' h_edge zone is left out of h: α must suit the elements the
-    # smoothed forces meet along the whole path (h_min), not its finest spot
-    probe, exclude = alpha_probe(scene, center), edge_zone(mesh.params)
+    # the refined zones (h_edge, h_obstacle) are left out of h: α must suit the elements
+    # the smoothed forces meet along the whole path (h_min), not its finest spots
+    probe, exclude = alpha_probe(scene, center), refined_zone(mesh.params)
     choice = nm.ggem_alpha_for(bool(getattr(op, "periodic", False)))
     alpha, cutoff, h = ggem_parameters(mesh, None if choice == "mesh" else choice,
                                        nm.ggem_cutoff, *probe, exclude=exclude)
