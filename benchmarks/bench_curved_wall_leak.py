@@ -36,7 +36,8 @@ from capsort.scenes.bounded import setup
 FRONT = np.array([np.cos(np.radians(6.0)), -np.sin(np.radians(6.0)), 0.0])
 GAPS = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005)
 BASE = ["scene.mesh.h_max=1.6", "scene.mesh.h_min=0.5", "numerics.wall_images=true",
-        "numerics.wall_repulsion=0", "capsule.Ca=0.005", "numerics.volume_correction=false"]
+        "numerics.wall_repulsion=0", "capsule.Ca=0.005", "numerics.volume_correction=false",
+        "scene.mesh.h_obstacle=null"]  # the plain mesh; --edge sets h_edge row by row
 
 
 def leak_row(sim, walls, center, direction, gap):
@@ -96,7 +97,7 @@ def edge_main(a):
     rows = []
     for h_edge in [None, *a.h_edge]:
         over = [*BASE, f"numerics.degree={a.degree}", "capsule.body_force=[1,0,0]",
-                *a.overrides, *([f"scene.mesh.h_edge={h_edge}"] if h_edge else [])]
+                *a.overrides, f"scene.mesh.h_edge={h_edge or 'null'}"]
         sim = setup(_case(over), progress="none")
         for arc in (0.6, 0.45):
             r = edge_row(sim, arc, 0.02)

@@ -28,6 +28,26 @@ OBSTACLE_SHAPES = ("semicircle", "none")
 # Width of the ``h_obstacle`` band (units a): a capsule's radius, so that a
 # capsule sliding along the obstacle has its near half inside it.
 OBSTACLE_BAND = 1.0
+# What a capsule passing the obstacle needs of the mesh there (the case files'
+# ``auto`` sizes, :func:`auto_local_sizes`), measured at mesh 1.6/0.5:
+# - along the obstacle, elements of 0.35: the P2 flow's weak divergence on the 0.5
+#   elements changed the stiff capsule's volume by +0.5 % over its trajectory, 0.16 %
+#   in all with the band (benchmarks/results/fe_divergence.md, docs/reproduction.md);
+# - at the rear corners, 0.08: a capsule wraps them within 0.01-0.04 of the edge,
+#   where no plane image applies, so the FE carries the wall remainder there
+#   (README "Device runs").
+AUTO_H_OBSTACLE = 0.35
+AUTO_H_EDGE = 0.08
+
+
+def auto_local_sizes(h_min: float) -> dict:
+    """The local element sizes a device mesh of base size ``h_min`` gets by default.
+
+    ``{"h_edge": …, "h_obstacle": …}``, each only where it is finer than
+    ``h_min`` (a finer base mesh needs no band, and no corner zone below 0.08).
+    """
+    return {key: size for key, size in (("h_edge", AUTO_H_EDGE),
+                                        ("h_obstacle", AUTO_H_OBSTACLE)) if size < h_min}
 
 
 def validate_device_params(

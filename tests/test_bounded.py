@@ -88,10 +88,9 @@ def test_stiff_capsule_moves_like_its_finer_reference_and_floppy_is_faster():
     +0.47 % over t in [1.5, 2]); that is required to exceed the tolerance of the
     speed itself, so an error of the size allowed above could not produce it.
 
-    Volume: meshed scenes restore it after every step by default, so the
-    recorded drift is ~1e-12 whatever the flow does; what is asserted is the
-    volume the correction had to put back (the drift the velocity field itself
-    causes), below 1e-3 of V0 (measured 5e-5, 3e-5, 2e-4).
+    Volume: nothing restores it (``volume_correction`` is off by default), so
+    the recorded drift is the velocity field's own; asserted below 1e-3 of V0
+    (measured 1.6e-5, 3.6e-5, 3.4e-5 with the default near-wall images).
     """
     tol = 2e-3
     stiff = capsort.run(case_with(capsule__Ca=0.05, numerics__t_end=0.5))
@@ -102,7 +101,8 @@ def test_stiff_capsule_moves_like_its_finer_reference_and_floppy_is_faster():
     floppy = capsort.run(case_with(capsule__Ca=0.3, numerics__t_end=2.0))
     assert axial_speed(floppy, 1.5) > v_ref * (1 + tol)
     for r in (stiff, ref, floppy):
-        assert r.summary["volume_restored"] < 1e-3, r.summary["volume_restored"]
+        assert "volume_restored" not in r.summary  # no correction acted
+        assert r.summary["volume_drift"] < 1e-3, r.summary["volume_drift"]
 
 
 def test_rkc2_moves_the_stiff_capsule_like_bs23_with_fewer_right_hand_sides():

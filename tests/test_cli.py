@@ -51,7 +51,8 @@ def test_demo_is_the_device_pair():
     cases = [load_case(demo_case(Ca)) for Ca in DEMO_CAPILLARY_NUMBERS]
     assert [c.scene.kind for c in cases] == ["device", "device"]
     assert sorted(c.capsule.Ca for c in cases) == [0.05, 0.3]
-    assert all(c.numerics.volume_correction_for(c.scene.kind) for c in cases)
+    # the resolved near-wall treatment, as every case gets by default: no volume top-up
+    assert all(c.numerics.wall_images and not c.numerics.volume_correction for c in cases)
     # the stiff capsule with the scheme whose step is not pinned by its stiffness
     assert [c.numerics.time_scheme for c in cases] == ["rkc2", "bs23"]
 

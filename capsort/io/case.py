@@ -83,10 +83,21 @@ class MeshSize(_Section):
     h_max: Positive = 0.8
     h_min: Positive = 0.25
     refine_halfwidth: Positive = 2.5  # half-width of the refined corridor around y = 0
-    # device only: element size at the obstacle's rear corners, graded to h_min (null: h_min)
-    h_edge: Positive | None = None
-    # device only: element size within a radius of the obstacle, graded to h_min (null: h_min)
-    h_obstacle: Positive | None = None
+    # device only: element size at the obstacle's rear corners, graded to h_min (null: h_min;
+    # auto: 0.08 where h_min is coarser, capsort.geometry.device.auto_local_sizes)
+    h_edge: Positive | Literal["auto"] | None = "auto"
+    # device only: element size within a radius of the obstacle, graded to h_min (null: h_min;
+    # auto: 0.35 where h_min is coarser)
+    h_obstacle: Positive | Literal["auto"] | None = "auto"
+
+    def local_sizes(self) -> dict:
+        """The device's local sizes as built: ``{"h_edge": …, "h_obstacle": …}``, set ones only."""
+        from capsort.geometry.device import auto_local_sizes
+
+        auto = auto_local_sizes(self.h_min)
+        sizes = {k: (auto.get(k) if v == "auto" else v)
+                 for k, v in (("h_edge", self.h_edge), ("h_obstacle", self.h_obstacle))}
+        return {k: v for k, v in sizes.items() if v is not None}
     mirror_symmetric: bool = False  # duct only: mesh exactly symmetric about y = 0
 
 
@@ -124,6 +135,11 @@ class Scene(_Section):
             raise ValueError("scene.mesh.mirror_symmetric: only available for scene.kind duct")
         if self.mesh.h_min > self.mesh.h_max:
             raise ValueError("scene.mesh.h_min: must not exceed scene.mesh.h_max")
+        for key in ("h_edge", "h_obstacle"):
+            size = getattr(self.mesh, key)
+            if isinstance(size, float) and size >= self.mesh.h_min:
+                raise ValueError(f"scene.mesh.{key}: {size:g} must be below scene.mesh.h_min "
+                                 f"= {self.mesh.h_min:g} (null: no local refinement)")
         return self
 
 
@@ -160,8 +176,9 @@ class Numerics(_Section):
     step_tol: Positive | None = None
     # shear: stop once the Taylor D changed less than this over one shear time (t >= 2)
     steady_tol: Positive | None = None
-    # None = automatic: on for meshed scenes (device, duct, mesh), off for shear.
-    volume_correction: bool | None = None
+    # restore the volume after every step (a uniform normal displacement); off by default:
+    # the velocity keeps it (device trajectories drift 0.16-0.44 %, docs/reproduction.md)
+    volume_correction: bool = False
     # GGEM splitting parameter α (1/a): 0 is the split's free-space limit (nothing smoothed
     # onto the mesh, the FE carries only the walls' reflection; not on periodic meshes);
     # "mesh": α h = 1/√2 from the measured edges; None (auto): 0, or "mesh" when periodic
@@ -171,15 +188,17 @@ class Numerics(_Section):
     # the obstacle's gap; solvers.ggem.parameters.LocalAlpha)
     ggem_local_alpha: bool = True
     solver: Literal["auto", "minres", "direct"] = "auto"
-    wall_repulsion: NonNegative = 100.0  # short-range wall repulsion strength (0: off)
-    wall_repulsion_range: Positive = 0.15  # its range d0 (a)
+    # the last-resort barrier: a short-range wall repulsion (strength; 0: off) and its range
+    # d0 (a), inside which the near-wall treatment leaves the gap to it
+    wall_repulsion: NonNegative = 100.0
+    wall_repulsion_range: Positive = 0.06
     # with the repulsion, the kinematic limiter of the projected velocity (its pushes'
     # flux returned as a uniform normal velocity elsewhere: it keeps the volume)
     contact_limiter: bool = True
     # near-wall short range (DESIGN §9): a source near a wall takes its whole half-space
     # (Oseen + Blake image) flow; the range in units of the wall's element size (in
     # full up to 2/3 of it)
-    wall_images: bool = False
+    wall_images: bool = True
     wall_image_range: Positive = 3.0
     # near-wall quadrature: a source at height h above a wall from a grid of spacing
     # at most this × h
@@ -205,21 +224,6 @@ class Numerics(_Section):
         if self.ggem_alpha is not None:
             return self.ggem_alpha
         return "mesh" if periodic else 0.0
-
-    def volume_correction_for(self, scene_kind: str) -> bool:
-        """Whether the volume is restored after every step in a scene of this kind.
-
-        The default (``volume_correction: null``) restores it in meshed scenes
-        only: there the GGEM wall correction is interpolated from a mesh that
-        cannot resolve lubrication gaps thinner than its elements, and the contact
-        limiter is kinematic, so neither is exactly solenoidal at a contact (the
-        device runs lost 6–27 % without it).  In unbounded shear the velocity is a
-        single layer, divergence-free to quadrature accuracy (drift < 1e-4 over
-        10 shear times, tested), so nothing is corrected there.
-        """
-        if self.volume_correction is not None:
-            return bool(self.volume_correction)
-        return scene_kind != "shear"
 
     @property
     def adaptive_step(self) -> bool:
@@ -411,8 +415,7 @@ def mesh_request(scene: Scene) -> tuple[str, dict]:
             h_max=m.h_max,
             h_min=m.h_min,
             refine_halfwidth=m.refine_halfwidth,
-            **({"h_edge": m.h_edge} if m.h_edge is not None else {}),
-            **({"h_obstacle": m.h_obstacle} if m.h_obstacle is not None else {}),
+            **m.local_sizes(),
         )
     if scene.kind == "duct":
         return "duct", dict(

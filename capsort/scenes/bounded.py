@@ -145,7 +145,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
                         upsample=nm.upsample, nthreads=nm.nthreads)
     problem = CapsuleProblem(
         ref, membrane, flow, c.Ca, body_force=c.body_force, contact=contact,
-        repulsion=repulsion, volume_correction=nm.volume_correction_for(scene.kind),
+        repulsion=repulsion, volume_correction=nm.volume_correction,
         extra_diagnostics=lambda s: {"wall_distance": walls(s.points())},
         nthreads=nm.nthreads)
     if nm.time_scheme == "rkc2":

@@ -83,7 +83,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     sl = SingleLayer(nm.degree, nthreads=nm.nthreads)
     problem = CapsuleProblem(ref, membrane, FreeSpaceFlow(sl, simple_shear), c.Ca,
                              body_force=c.body_force,
-                             volume_correction=nm.volume_correction_for("shear"),
+                             volume_correction=nm.volume_correction,
                              nthreads=nm.nthreads)
     if nm.time_scheme == "rkc2":
         problem.stiffness = MembraneStiffness(problem, sl, c.Ca)
