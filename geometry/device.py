@@ -501,8 +501,9 @@ def refined_zone(params: dict):
     None when the mesh has neither.  Used to keep their small elements out of
     the measured ``h`` that sets GGEM's ``α``: ``α`` must suit the elements
     the smoothed forces meet along the whole path (``h_min``), not the
-    finest spot (the band's edges set ``α`` 1.25 instead of 0.98 and the
-    stiff capsule's outlet_dy to 2.004 against 2.274).
+    finest spot, and so must the wall images' range, which is counted in
+    the same ``h`` (at mesh 1.6/0.5 the band's edges made it 0.564 instead of
+    0.650: α 1.25 instead of 1.09, an image range of 1.69 instead of 1.95).
     """
     zones = [z for z in (edge_zone(params), band_zone(params)) if z is not None]
     if not zones:

@@ -89,6 +89,7 @@ class MeshSize(_Section):
     # device only: element size within a radius of the obstacle, graded to h_min (null: h_min;
     # auto: 0.35 where h_min is coarser)
     h_obstacle: Positive | Literal["auto"] | None = "auto"
+    mirror_symmetric: bool = False  # duct only: mesh exactly symmetric about y = 0
 
     def local_sizes(self) -> dict:
         """The device's local sizes as built: ``{"h_edge": …, "h_obstacle": …}``, set ones only."""
@@ -98,7 +99,6 @@ class MeshSize(_Section):
         sizes = {k: (auto.get(k) if v == "auto" else v)
                  for k, v in (("h_edge", self.h_edge), ("h_obstacle", self.h_obstacle))}
         return {k: v for k, v in sizes.items() if v is not None}
-    mirror_symmetric: bool = False  # duct only: mesh exactly symmetric about y = 0
 
 
 class Scene(_Section):
@@ -177,7 +177,7 @@ class Numerics(_Section):
     # shear: stop once the Taylor D changed less than this over one shear time (t >= 2)
     steady_tol: Positive | None = None
     # restore the volume after every step (a uniform normal displacement); off by default:
-    # the velocity keeps it (device trajectories drift 0.16-0.44 %, docs/reproduction.md)
+    # the velocity keeps it (device trajectories drift 0.15-0.67 %, docs/reproduction.md)
     volume_correction: bool = False
     # GGEM splitting parameter α (1/a): 0 is the split's free-space limit (nothing smoothed
     # onto the mesh, the FE carries only the walls' reflection; not on periodic meshes);
