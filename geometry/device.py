@@ -20,36 +20,12 @@ import math
 import numpy as np
 
 from .box import SIZE_GROWTH, _positive
+from .device_refinement import band_size_field, edge_size_field, rear_corner_curves
 from .mesh import DomainMesh
 from .symmetry import mirror_y
 from .user_mesh import gmsh_session, model_to_domain_mesh, set_mesh_size_options
 
 OBSTACLE_SHAPES = ("semicircle", "none")
-# Width of the ``h_obstacle`` band (units a): a capsule's radius, so that a
-# capsule sliding along the obstacle has its near half inside it.
-OBSTACLE_BAND = 1.0
-# What a capsule passing the obstacle needs of the mesh there (the case files'
-# ``auto`` sizes, :func:`auto_local_sizes`), measured at mesh 1.6/0.5:
-# - along the obstacle, elements of 0.35: the P2 flow's weak divergence on the 0.5
-#   elements changed the stiff capsule's volume by +0.5 % over its trajectory, 0.16 %
-#   in all with the band (benchmarks/results/fe_divergence.md, docs/reproduction.md);
-# - at the rear corners, 0.08: a capsule wraps them within 0.01-0.04 of the edge,
-#   where no plane image applies, so the FE carries the wall remainder there
-#   (README "Device runs").
-AUTO_H_OBSTACLE = 0.35
-AUTO_H_EDGE = 0.08
-
-
-def auto_local_sizes(h_min: float) -> dict:
-    """The local element sizes a device mesh of base size ``h_min`` gets by default.
-
-    ``{"h_edge": …, "h_obstacle": …}``, each only where it is finer than
-    ``h_min`` (a finer base mesh needs no band, and no corner zone below 0.08).
-    """
-    return {key: size for key, size in (("h_edge", AUTO_H_EDGE),
-                                        ("h_obstacle", AUTO_H_OBSTACLE)) if size < h_min}
-
-
 def validate_device_params(
     *,
     duct_width,
@@ -205,7 +181,8 @@ def build_device(
         remainder that varies on its distance to the corner, which the plane
         images cannot take (no finite image system exists for a 90° wedge).
     h_obstacle : float, optional
-        Element size within :data:`OBSTACLE_BAND` of the obstacle's surface,
+        Element size within
+        :data:`capsort.geometry.device_refinement.OBSTACLE_BAND` of the obstacle's surface,
         graded to ``h_min`` at :data:`capsort.geometry.box.SIZE_GROWTH`; default
         ``h_min`` there.  A capsule sliding along the obstacle lies inside that
         band, and the P2 flow's pointwise divergence there (Taylor–Hood is
@@ -326,9 +303,9 @@ def build_device(
             tan=tan, h_min=h_min, h_max=h_max, rhw=rhw,
         )
         if h_edge is not None and has_obstacle:
-            fields.append(_edge_size_field(gmsh, r, offset, edge_radius, h_edge, h_min))
+            fields.append(edge_size_field(gmsh, r, offset, edge_radius, h_edge, h_min))
         if h_obstacle is not None and has_obstacle:
-            fields.append(_band_size_field(gmsh, obstacle_faces, h_obstacle, h_min))
+            fields.append(band_size_field(gmsh, obstacle_faces, h_obstacle, h_min))
         set_mesh_size_options(gmsh, min(h_min, h_edge or h_min, h_obstacle or h_min), h_max)
         fmin = gmsh.model.mesh.field.add("Min")
         gmsh.model.mesh.field.setNumbers(fmin, "FieldsList", fields)
@@ -375,142 +352,11 @@ def _device_size_fields(gmsh, *, obstacle_faces, W, H, L_in, r, tan, h_min, h_ma
     return fields
 
 
-def _rear_corner_curves(gmsh, r: float, y0: float, reach: float = 0.0) -> list[int]:
-    """Curves along z at ``x = 0`` within ``reach`` of the obstacle's rear corners ``y0 ± r``.
-
-    Before a fillet these are the two corners themselves; after one of radius
-    ρ, the lines where each fillet meets the flat back (within ``reach = 2ρ``:
-    against the curved front the tangent line lies a little beyond ρ).  The bound in
-    y leaves out the back's own edge on a mirror plane and the diffuser's corners.
-    """
-    curves = []
-    for _, c in gmsh.model.getEntities(1):
-        x0, y_lo, z0, x1, y_hi, z1 = gmsh.model.getBoundingBox(1, c)
-        if (abs(x0) < 1e-6 and abs(x1) < 1e-6 and y_hi - y_lo < 1e-6 and z1 - z0 > 1e-6
-                and abs(abs(y_lo - y0) - r) <= reach + 1e-6):
-            curves.append(c)
-    if not curves:  # pragma: no cover - OCC invariant
-        raise RuntimeError("could not find the obstacle's rear corners")
-    return curves
-
-
 def _fillet_rear_corners(gmsh, volume: int, r: float, y0: float, radius: float) -> int:
     """Round the obstacle's rear corners (the fluid's edges along z at x = 0, y = y0 ± r)."""
-    out = gmsh.model.occ.fillet([volume], _rear_corner_curves(gmsh, r, y0), [radius])
+    out = gmsh.model.occ.fillet([volume], rear_corner_curves(gmsh, r, y0), [radius])
     gmsh.model.occ.synchronize()
     return [t for d, t in out if d == 3][0]
-
-
-def _edge_grading(h_edge: float, h_min: float, growth: float = SIZE_GROWTH) -> float:
-    """Distance from a rear corner at which the ``h_edge`` size field reaches ``h_min``."""
-    return h_edge + (h_min - h_edge) / growth
-
-
-def _edge_size_field(gmsh, r: float, y0: float, edge_radius: float, h_edge: float,
-                     h_min: float) -> int:
-    """Size ``h_edge`` at the obstacle's rear corners (its edges along z), graded to ``h_min``.
-
-    The field says nothing beyond its reach (``StopAtDistMax``): a Threshold
-    returns ``SizeMax`` there, and as one of the ``Min`` fields it capped the
-    whole device at ``h_min`` (3× the velocity DOFs at mesh 1.6/0.5).
-    """
-    field = gmsh.model.mesh.field
-    dist = field.add("Distance")
-    field.setNumbers(dist, "CurvesList", _rear_corner_curves(gmsh, r, y0, 2.0 * edge_radius))
-    field.setNumber(dist, "Sampling", 100)
-    f = field.add("Threshold")
-    for key, value in (("InField", dist), ("SizeMin", h_edge), ("SizeMax", h_min),
-                       ("DistMin", h_edge), ("DistMax", _edge_grading(h_edge, h_min)),
-                       ("StopAtDistMax", 1)):
-        field.setNumber(f, key, value)
-    return f
-
-
-def _band_size_field(gmsh, faces, h_band: float, h_min: float) -> int:
-    """Size ``h_band`` within :data:`OBSTACLE_BAND` of the surfaces ``faces``, graded to ``h_min``.
-
-    Silent beyond its reach (``StopAtDistMax``, as :func:`_edge_size_field`).
-    """
-    field = gmsh.model.mesh.field
-    dist = field.add("Distance")
-    field.setNumbers(dist, "SurfacesList", faces)
-    field.setNumber(dist, "Sampling", 60)
-    f = field.add("Threshold")
-    reach = OBSTACLE_BAND + max(h_min - h_band, 0.0) / SIZE_GROWTH
-    for key, value in (("InField", dist), ("SizeMin", h_band), ("SizeMax", h_min),
-                       ("DistMin", OBSTACLE_BAND), ("DistMax", reach), ("StopAtDistMax", 1)):
-        field.setNumber(f, key, value)
-    return f
-
-
-def edge_zone(params: dict):
-    """Where ``h_edge`` refines the mesh: a predicate on points ``(n, 3) -> (n,) bool``.
-
-    True within the size field's reach (:func:`_edge_grading`, plus the fillet's
-    size) of the obstacle's two rear corners (the lines x = 0,
-    y = offset ± r); None for a device mesh without ``h_edge``.  Used to keep
-    the corners' refinement out of the measured ``h`` that sets GGEM's ``α``.
-    """
-    if params.get("builder") != "device" or "h_edge" not in params:
-        return None
-    reach = (_edge_grading(params["h_edge"], params["h_min"],
-                           params.get("size_growth", SIZE_GROWTH))
-             + 2.0 * params.get("edge_radius", 0.0))
-    r, y0 = params["obstacle_radius"], params.get("obstacle_offset", 0.0)
-    corners = np.array([[0.0, y0 - r], [0.0, y0 + r]])
-
-    def inside(points):
-        xy = np.asarray(points, dtype=float)[:, None, :2]
-        return np.min(np.linalg.norm(xy - corners[None], axis=2), axis=1) < reach
-
-    return inside
-
-
-def band_zone(params: dict, samples: int = 4000):
-    """Where ``h_obstacle`` refines the mesh: a predicate on points ``(n, 3) -> (n,) bool``.
-
-    True within the band field's reach (:func:`_band_size_field`) of the
-    obstacle's surface (in the plane: the obstacle spans the duct's height);
-    None for a device mesh without ``h_obstacle``.  The outline (the
-    half-ellipse and its flat back) is sampled ``samples`` times, so the reach
-    is met to its spacing (~0.003 a), on the generous side.
-    """
-    if params.get("builder") != "device" or "h_obstacle" not in params:
-        return None
-    from scipy.spatial import cKDTree
-
-    growth = params.get("size_growth", SIZE_GROWTH)
-    reach = OBSTACLE_BAND + max(params["h_min"] - params["h_obstacle"], 0.0) / growth
-    r, xi = params["obstacle_radius"], params.get("obstacle_stretch", 1.0)
-    y0 = params.get("obstacle_offset", 0.0)
-    theta = np.linspace(0.5 * np.pi, 1.5 * np.pi, samples // 2)
-    front = np.column_stack([r * xi * np.cos(theta), y0 + r * np.sin(theta)])
-    back = np.column_stack([np.zeros(samples // 2), np.linspace(y0 - r, y0 + r, samples // 2)])
-    outline = cKDTree(np.vstack([front, back]))
-    spacing = np.pi * r * max(xi, 1.0) / (samples // 2)
-
-    def inside(points):
-        return outline.query(np.asarray(points, dtype=float)[:, :2])[0] < reach + spacing
-
-    return inside
-
-
-def refined_zone(params: dict):
-    """The device's locally refined zones (``h_edge``, ``h_obstacle``) as one predicate.
-
-    None when the mesh has neither.  Used to keep their small elements out of
-    the measured ``h`` that sets GGEM's ``α``: ``α`` must suit the elements
-    the smoothed forces meet along the whole path (``h_min``), not the
-    finest spot, and so must the wall images' range, which is counted in
-    the same ``h`` (at mesh 1.6/0.5 the band's edges made it 0.564 instead of
-    0.650: α 1.25 instead of 1.09, an image range of 1.69 instead of 1.95).
-    """
-    zones = [z for z in (edge_zone(params), band_zone(params)) if z is not None]
-    if not zones:
-        return None
-    if len(zones) == 1:
-        return zones[0]
-    return lambda points: np.logical_or.reduce([z(points) for z in zones])
 
 
 def device_volume(params: dict) -> float:

@@ -147,3 +147,23 @@ def test_mesh_file_without_inlet_group_exits_2(tmp_path, capsys):
     code, err = run_cli(["check", str(case)], capsys)
     assert code == 2 and len(err.splitlines()) == 1
     assert "inlet" in err and "no_inlet.msh" in err
+
+
+def test_device_mesh_refines_the_obstacle_only_where_h_min_is_coarser():
+    """``h_edge`` and ``h_obstacle`` ``auto`` (the default) ask the builder for 0.08 at the
+    rear corners and 0.35 in the band only where ``h_min`` is coarser; ``null`` asks for
+    neither; an explicit size at or above ``h_min`` is a case error naming the key."""
+    from capsort.io.case import mesh_request
+
+    def local(*sets):
+        params = mesh_request(load_case({"scene": {"kind": "device"}}, list(sets)).scene)[1]
+        return {k: params[k] for k in ("h_edge", "h_obstacle") if k in params}
+
+    assert local("scene.mesh.h_min=0.5", "scene.mesh.h_max=1.6") == {"h_edge": 0.08,
+                                                                     "h_obstacle": 0.35}
+    assert local() == {"h_edge": 0.08}  # the shipped 0.25: no band
+    assert local("scene.mesh.h_min=0.06") == {}
+    assert local("scene.mesh.h_min=0.5", "scene.mesh.h_max=1.6", "scene.mesh.h_edge=null",
+                 "scene.mesh.h_obstacle=0.3") == {"h_obstacle": 0.3}
+    with pytest.raises(CaseError, match=r"scene\.mesh\.h_obstacle"):
+        load_case({"scene": {"kind": "device"}}, ["scene.mesh.h_obstacle=0.25"])

@@ -625,14 +625,16 @@ def test_obstacle_band_refines_the_obstacle_and_stops_at_its_reach():
     # GGEM's h is measured in the upper gap, which the band fills to a third: its
     # small edges are left out (refined_zone), so α stays that of h_min
     h_plain, h_all, h_kept = _gap_edge_lengths(plain, mesh)
-    assert h_all < 0.9 * h_plain  # the band does change the gap's median edge
+    # measured: plain 0.671, with the band 0.445, the band left out 0.643 (−4 %: the
+    # graded elements beyond the reach); 10 %, as for h_edge, is 10 % in α
+    assert h_all < 0.8 * h_plain  # the band does change the gap's median edge
     assert h_kept == pytest.approx(h_plain, rel=0.1), (h_kept, h_plain)
 
 
 def _gap_edge_lengths(plain, refined):
     """GGEM's measured ``h`` in the upper gap: plain mesh, refined with and without the zones."""
     import capsort
-    from capsort.geometry.device import refined_zone
+    from capsort.geometry.device_refinement import refined_zone
     from capsort.scenes.bounded import alpha_probe
     from capsort.solvers.ggem import ggem_parameters
 

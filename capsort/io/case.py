@@ -84,7 +84,7 @@ class MeshSize(_Section):
     h_min: Positive = 0.25
     refine_halfwidth: Positive = 2.5  # half-width of the refined corridor around y = 0
     # device only: element size at the obstacle's rear corners, graded to h_min (null: h_min;
-    # auto: 0.08 where h_min is coarser, capsort.geometry.device.auto_local_sizes)
+    # auto: 0.08 where h_min is coarser: geometry.device_refinement.auto_local_sizes)
     h_edge: Positive | Literal["auto"] | None = "auto"
     # device only: element size within a radius of the obstacle, graded to h_min (null: h_min;
     # auto: 0.35 where h_min is coarser)
@@ -93,7 +93,7 @@ class MeshSize(_Section):
 
     def local_sizes(self) -> dict:
         """The device's local sizes as built: ``{"h_edge": …, "h_obstacle": …}``, set ones only."""
-        from capsort.geometry.device import auto_local_sizes
+        from capsort.geometry.device_refinement import auto_local_sizes
 
         auto = auto_local_sizes(self.h_min)
         sizes = {k: (auto.get(k) if v == "auto" else v)

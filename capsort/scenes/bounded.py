@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from capsort.geometry.device import refined_zone
+from capsort.geometry.device_refinement import refined_zone
 from capsort.geometry.distance import BoundaryDistance, smooth_patches
 from capsort.solvers.flow import undisturbed_flow
 from capsort.solvers.ggem import GGEMSolver, LocalAlpha, SurfaceGGEM, ggem_parameters
