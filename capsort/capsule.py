@@ -22,31 +22,15 @@ jump ``f_body = (b·(x − x_c)) n`` with ``b = F/V``, whose integral is ``F``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from capsort.geometry.surface import CapsuleSurface, SphericalGrid, oblate, sphere
+from capsort.solvers.surface_flow import SurfaceVelocity
 
 from .membrane import Membrane
 
 __all__ = ["CapsuleProblem", "SurfaceVelocity", "reference_shape"]
-
-
-@dataclass
-class SurfaceVelocity:
-    """What a scene's flow returns: node velocities and which nodes are in the fluid.
-
-    Attributes
-    ----------
-    u : (3, ntheta, nphi) array
-        Velocity of the membrane nodes (units ``U``).
-    inside : (n,) bool array
-        Nodes inside the fluid domain (all True in free space).
-    """
-
-    u: np.ndarray
-    inside: np.ndarray
 
 
 def reference_shape(shape: str | CapsuleSurface, p: int, aspect_ratio: float = 1 / 1.2,
@@ -91,12 +75,16 @@ class CapsuleProblem:
         Spectral-radius bound for RKC2 (:class:`capsort.stiffness.MembraneStiffness`).
     extra_diagnostics : callable ``surface -> dict``, optional
         Scene-specific rows of the time series (e.g. the smallest wall distance).
+    hold_long_range : bool
+        Multirate stepping (:attr:`multirate`): the flow's long-range part is
+        solved once per step and held across its stages.
     nthreads : int
     """
 
     def __init__(self, reference: CapsuleSurface, membrane: Membrane, flow, Ca: float,
                  body_force=None, contact=None, repulsion=None, volume_correction: bool = False,
-                 stiffness=None, extra_diagnostics=None, nthreads: int = 1):
+                 stiffness=None, extra_diagnostics=None, hold_long_range: bool = False,
+                 nthreads: int = 1):
         self.p = reference.p
         self.reference = reference
         self.nthreads = nthreads
@@ -115,6 +103,8 @@ class CapsuleProblem:
         self.volume_restored = 0.0
         self.volume_restored_max = 0.0
         self.left_domain: str | None = None
+        self.hold_long_range = bool(hold_long_range)
+        self.long_range = None  # the flow's long-range part of the last evaluation
 
     # ------------------------------------------------------------------ state
     def initial_state(self) -> np.ndarray:
@@ -139,15 +129,20 @@ class CapsuleProblem:
                 * surf.normal
         return f
 
-    def velocity(self, surf: CapsuleSurface) -> np.ndarray:
+    def velocity(self, surf: CapsuleSurface, frozen=None) -> np.ndarray:
         """Node velocity ``u = u∞ + disturbance(traction)``, shape (3, ntheta, nphi).
 
         Nodes outside the fluid get NaN: a trial Runge–Kutta stage that
         overshoots a wall is then rejected and retried with a smaller step; an
         accepted state with a node outside is caught by the
-        :class:`capsort.stop_rules.LeftDomain` rule.
+        :class:`capsort.stop_rules.LeftDomain` rule.  ``frozen``: the flow's
+        long-range part to hold (:meth:`stage_rhs`); the one used is kept in
+        :attr:`long_range`.
         """
-        res = self.flow.velocity(surf, self.traction(surf))
+        traction = self.traction(surf)
+        res = (self.flow.velocity(surf, traction) if frozen is None
+               else self.flow.velocity(surf, traction, frozen=frozen))
+        self.long_range = res.long_range
         u = res.u
         if not np.all(res.inside):
             out = ~res.inside
@@ -162,11 +157,35 @@ class CapsuleProblem:
 
     def rhs(self, t: float, coeffs: np.ndarray) -> np.ndarray:
         """Time derivative of the position coefficients (projection of the velocity)."""
+        return self.stage_rhs(t, coeffs, None)
+
+    def anchor_rhs(self, t: float, coeffs: np.ndarray) -> tuple[np.ndarray, object]:
+        """:meth:`rhs` and the flow's long-range part it solved (multirate: a step's anchor)."""
+        rate = self.stage_rhs(t, coeffs, None)
+        return rate, self.long_range
+
+    def stage_rhs(self, t: float, coeffs: np.ndarray, anchors) -> np.ndarray:
+        """:meth:`rhs` with the flow's long-range part held (``flow.hold(anchors, t)``).
+
+        ``anchors``: ``((t_n, part_n), …)`` newest first, from :meth:`anchor_rhs`;
+        None: solved afresh.
+        """
         surf = self.surface(coeffs)
-        u = self.velocity(surf)
+        u = self.velocity(surf, None if anchors is None else self.flow.hold(anchors, t))
         if self.contact is None or not np.all(np.isfinite(u)):
             return self.grid.analysis(u, self.nthreads)
         return self.contact.coefficients(surf, u)
+
+    @property
+    def multirate(self):
+        """``(anchor_rhs, stage_rhs)`` for a multirate stepper, or None.
+
+        On when :attr:`hold_long_range` is set and the flow has a long-range
+        part to hold (a meshed scene; free space has none).
+        """
+        if not (self.hold_long_range and getattr(self.flow, "holds_long_range", False)):
+            return None
+        return self.anchor_rhs, self.stage_rhs
 
     def spectral_radius(self, t: float, coeffs: np.ndarray) -> float:
         return self.stiffness(t, coeffs)
@@ -240,6 +259,8 @@ class CapsuleProblem:
         if getattr(self.flow, "local_alpha", None) is not None:
             s["ggem_alpha_range"] = [float(a) for a in self.flow.alpha_range]
         s["flow_evaluations"] = int(getattr(self.flow, "calls", 0))
+        if self.multirate is not None:
+            s["flow_stage_evaluations"] = int(self.flow.stage_calls)
         return s
 
     # ------------------------------------------------------------------ checkpoints

@@ -157,7 +157,7 @@ class Simulation:
             prob.rhs, self._start_state, self._start_t, method=s.scheme, dt=self._start_dt,
             dt_max=s.dt_max, rtol=s.rtol, atol=s.atol, post_step=prob.post_step,
             check=check, spectral_radius=prob.spectral_radius if s.scheme == "rkc2" else None,
-            adaptive=s.adaptive, t_end=s.t_end)
+            adaptive=s.adaptive, t_end=s.t_end, multirate=getattr(prob, "multirate", None))
 
     # ------------------------------------------------------------------ state
     @property

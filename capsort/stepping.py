@@ -36,6 +36,19 @@ Hooks:
   state (e.g. area blow-up); non-finite states are detected here as well.
 * ``callbacks`` — ``cb(t, y, info)`` after every accepted step (diagnostics,
   progress, output); returning ``True`` stops the integration.
+
+Multirate (``multirate=(anchor_rhs, stage_rhs)``): the right-hand side has a
+slow part that is costly and smooth (capsort's: the FE wall correction) and a
+fast, stiff one (the membrane's own single layer).  ``anchor_rhs(t, y) -> (f,
+anchor)`` evaluates both and returns what it solved of the slow part;
+``stage_rhs(t, y, anchor) -> f`` evaluates the fast part afresh and holds the
+slow one at ``anchor``.  A step's first right-hand side (at its accepted start
+state) and, where a scheme has one, its last (at the new state: FSAL, RKC2's
+error estimate) are anchors; the stages between hold the first's.  The slow
+part is then solved once per accepted step instead of at every stage, at the
+cost of an ``O(h)`` error in it over the step, which the error estimate sees
+through the last right-hand side.  Stability is the fast part's: the held
+part is a constant forcing within the step.
 """
 
 from __future__ import annotations
@@ -121,14 +134,18 @@ def _ssprk3_step(rhs, t, y, dt, k1=None):
     return y / 3.0 + 2.0 / 3.0 * (y2 + dt * rhs(t + 0.5 * dt, y2)), 3
 
 
-def _bs23_step(rhs, t, y, dt, k1):
-    """One Bogacki–Shampine step; returns (y3, error vector, k4 = rhs at the new point)."""
+def _bs23_step(rhs, last_rhs, t, y, dt, k1):
+    """One Bogacki–Shampine step: ``(y3, error vector, k4, anchor)``.
+
+    ``k4`` is the right-hand side at the new point, from ``last_rhs -> (k4, anchor)``
+    (FSAL: the next step's first).
+    """
     k2 = rhs(t + 0.5 * dt, y + 0.5 * dt * k1)
     k3 = rhs(t + 0.75 * dt, y + 0.75 * dt * k2)
     y3 = y + dt * (2 / 9 * k1 + 1 / 3 * k2 + 4 / 9 * k3)
-    k4 = rhs(t + dt, y3)
+    k4, anchor = last_rhs(t + dt, y3)
     err = dt * (-5 / 72 * k1 + 1 / 12 * k2 + 1 / 9 * k3 - 1 / 8 * k4)
-    return y3, err, k4
+    return y3, err, k4, anchor
 
 
 def _rkc_coefficients(s: int, eps: float = 2.0 / 13.0):
@@ -255,7 +272,7 @@ class Stepper:
                  dt_rule=None, dt_max: float = math.inf, dt_min: float = 1e-10,
                  rtol: float = 1e-4, atol: float = 1e-6, max_steps: int = 10_000_000,
                  post_step=None, check=None, spectral_radius=None,
-                 adaptive: bool | None = None, t_end: float | None = None):
+                 adaptive: bool | None = None, t_end: float | None = None, multirate=None):
         if method not in ("bs23", "rk3", "rk4", "rkc2"):
             raise ValueError(f"unknown method {method!r} (bs23 | rk3 | rk4 | rkc2)")
         adaptive = (method == "bs23") if adaptive is None else bool(adaptive)
@@ -264,6 +281,7 @@ class Stepper:
         if method == "rkc2" and spectral_radius is None:
             raise ValueError("method 'rkc2' needs spectral_radius(t, y)")
         self.rhs, self.method, self.adaptive = rhs, method, adaptive
+        self.multirate = multirate
         self.dt_rule, self.dt_max, self.dt_min = dt_rule, dt_max, dt_min
         self.rtol, self.atol, self.max_steps = rtol, atol, max_steps
         self.post_step, self.check, self.spectral_radius = post_step, check, spectral_radius
@@ -276,6 +294,9 @@ class Stepper:
         self.steps = self.rejected = self.n_rhs = 0
         self.history: list[float] = []
         self._k1 = None  # rhs at the current state when known (FSAL)
+        # multirate: the slow parts solved with _k1 and at the previous step's start,
+        # ((t, part), ...) newest first; what the inner stages hold
+        self._anchors: tuple = ()
         if check is not None:
             check(self.t, self.y)
 
@@ -286,6 +307,36 @@ class Stepper:
             raise _NonFinite()
         return out
 
+    def _anchor_rhs(self, tt, yy):
+        """A right-hand side that solves the slow part too: ``(f, anchor)``."""
+        if self.multirate is None:
+            return self._rhs(tt, yy), None
+        self.n_rhs += 1
+        out, anchor = self.multirate[0](tt, yy)
+        if not _finite(out):
+            raise _NonFinite()
+        return out, anchor
+
+    def _new_anchor(self, t, anchor):
+        """Record the slow part solved at ``t`` (the previous step's start kept too)."""
+        older = tuple(a for a in self._anchors if a[0] < t)[:1]
+        self._anchors = ((t, anchor),) + older
+
+    def _stage_rhs(self, anchors):
+        """The right-hand side of a step's inner stages (the slow part held from ``anchors``)."""
+        if self.multirate is None:
+            return self._rhs
+        stage = self.multirate[1]
+
+        def rhs(tt, yy):
+            self.n_rhs += 1
+            out = stage(tt, yy, anchors)
+            if not _finite(out):
+                raise _NonFinite()
+            return out
+
+        return rhs
+
     def derivative(self) -> np.ndarray:
         """``rhs(t, y)`` at the current state (reused when the last step already has it).
 
@@ -295,9 +346,11 @@ class Stepper:
         if self._k1 is not None:
             return self._k1
         self.n_rhs += 1
-        k = self.rhs(self.t, self.y)
+        k, anchor = ((self.rhs(self.t, self.y), None) if self.multirate is None
+                     else self.multirate[0](self.t, self.y))
         if _finite(k):
             self._k1 = k
+            self._new_anchor(self.t, anchor)
         return k
 
     def step(self, t_end: float = math.inf) -> StepInfo:
@@ -321,20 +374,24 @@ class Stepper:
             err_norm = None
             try:
                 if self._k1 is None:
-                    self._k1 = self._rhs(t, y)
+                    self._k1, anchor = self._anchor_rhs(t, y)
+                    self._new_anchor(t, anchor)
                 k1 = self._k1
+                stage = self._stage_rhs(self._anchors)
+                anchor_last = None
                 if method == "bs23":
-                    y_new, err, k_last = _bs23_step(self._rhs, t, y, h, k1)
+                    y_new, err, k_last, anchor_last = _bs23_step(stage, self._anchor_rhs, t, y,
+                                                                 h, k1)
                 elif method == "rkc2":
                     s = rkc_stages(h, self.spectral_radius(t, y))
-                    y_new, _ = _rkc_step(self._rhs, t, y, h, k1, s)
+                    y_new, _ = _rkc_step(stage, t, y, h, k1, s)
                     k_last = None
                     if adaptive:
-                        k_last = self._rhs(t + h, y_new)
+                        k_last, anchor_last = self._anchor_rhs(t + h, y_new)
                         err = (12.0 * (y - y_new) + 6.0 * h * (k1 + k_last)) / 15.0
                 else:
                     stepper = _rk4_step if method == "rk4" else _ssprk3_step
-                    y_new, _ = stepper(self._rhs, t, y, h, k1)
+                    y_new, _ = stepper(stage, t, y, h, k1)
                     k_last = None
                 if adaptive:
                     scale = self.atol + self.rtol * np.max(np.abs(y))
@@ -377,6 +434,8 @@ class Stepper:
                 raise NumericalTrouble(exc.reason, t, y) from exc
         self.y, self.t = y_new, t_new
         self._k1 = k_last
+        if k_last is not None:
+            self._new_anchor(t_new, anchor_last)
         self.steps += 1
         self.history.append(h)
         return StepInfo(step=self.steps, dt=h, n_rhs=self.n_rhs, rejected=self.rejected,
@@ -402,6 +461,7 @@ def integrate(
     callbacks: Sequence[Callable[[float, np.ndarray, StepInfo], bool | None]] = (),
     spectral_radius: Callable[[float, np.ndarray], float] | None = None,
     adaptive: bool | None = None,
+    multirate=None,
 ) -> IntegrationResult:
     """Integrate ``dy/dt = rhs(t, y)`` from ``t0`` to ``t_end``.
 
@@ -432,6 +492,8 @@ def integrate(
     adaptive : bool, optional
         Error-controlled step size; default True for ``bs23``, False otherwise;
         ``rkc2`` supports both, ``rk3``/``rk4`` only fixed steps.
+    multirate : (anchor_rhs, stage_rhs), optional
+        Hold a slow part across each step's inner stages (module docstring).
 
     Returns
     -------
@@ -445,7 +507,8 @@ def integrate(
     """
     st = Stepper(rhs, state, t0, method=method, dt=dt, dt_rule=dt_rule, dt_max=dt_max,
                  dt_min=dt_min, rtol=rtol, atol=atol, max_steps=max_steps, post_step=post_step,
-                 check=check, spectral_radius=spectral_radius, adaptive=adaptive, t_end=t_end)
+                 check=check, spectral_radius=spectral_radius, adaptive=adaptive, t_end=t_end,
+                 multirate=multirate)
     stop = False
     while st.t < t_end - 1e-12 * max(1.0, abs(t_end)) and not stop:
         info = st.step(t_end)

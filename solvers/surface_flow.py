@@ -32,10 +32,15 @@ class SurfaceVelocity:
         Velocity (units ``U``); rows of nodes outside the domain are not meaningful.
     inside : (n,) bool array
         Nodes inside the fluid (all True in free space).
+    long_range : object, optional
+        The part of the evaluation a multirate step may hold across its stages
+        (:class:`capsort.solvers.ggem.surface.LongRange`); None where there is
+        none (free space).
     """
 
     u: np.ndarray
     inside: np.ndarray
+    long_range: object = None
 
 
 class FreeSpaceFlow:

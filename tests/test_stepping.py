@@ -185,3 +185,57 @@ def test_shape_rule_warns_once_when_the_membrane_outgrows_its_degree(caplog):
         rule.check_state(3.0, surface(1.5 * WARN_NODE_SPACING))
     assert len(caplog.records) == 1
     assert "under-resolved" in caplog.text and "degree 12" in caplog.text
+
+
+def _multirate_problem(k, c):
+    """y' = -k (y - sin t) + c y, the second term the "slow" part held by multirate stages.
+
+    The slow part goes through :meth:`capsort.solvers.ggem.surface.LongRange.held`
+    (its DOFs the held vector), the extrapolation the device runs use.  Returns the
+    right-hand sides, the exact solution from y(0) = 0, and the anchor counter.
+    """
+    from capsort.solvers.ggem.surface import LongRange
+
+    solved = []
+
+    def anchor_rhs(t, y):
+        solved.append(t)
+        return -k * (y - np.sin(t)) + c * y, LongRange(c * y, [])
+
+    def stage_rhs(t, y, anchors):
+        return -k * (y - np.sin(t)) + LongRange.held(anchors, t).dofs
+
+    r = k - c
+
+    def exact(t):
+        return k * (r * np.sin(t) - np.cos(t) + np.exp(-r * t)) / (r * r + 1.0)
+
+    return (anchor_rhs, stage_rhs), exact, solved
+
+
+def test_multirate_stays_second_order_with_the_slow_part_solved_once_a_step():
+    """Held and extrapolated from the last two anchors, the slow part keeps RKC2 second
+    order (held constant it would be first order: the error ratio of a halved step 2,
+    not 4); on the stiff problem (k = 1000) it is solved once per step and the answer
+    matches the exact one as the plain RKC2's does."""
+    mr, exact, solved = _multirate_problem(1.0, 0.5)
+    errs = []
+    for dt in (0.1, 0.05):
+        res = integrate(None, np.array([0.0]), 0.0, 2.0, method="rkc2", dt=dt,
+                        spectral_radius=lambda t, y: 1.0, multirate=mr)
+        errs.append(abs(res.state[0] - exact(2.0)))
+    assert abs(np.log2(errs[0] / errs[1]) - 2.0) < 0.3
+    mr, exact, solved = _multirate_problem(1000.0, 0.5)
+    res = integrate(None, np.array([0.0]), 0.0, 1.0, method="rkc2", dt=0.01,
+                    spectral_radius=lambda t, y: 1000.0, multirate=mr)
+    assert len(solved) == res.steps == 100 and res.n_rhs > 5 * res.steps
+    assert abs(res.state[0] - exact(1.0)) < 1e-6
+
+
+def test_multirate_bs23_meets_its_tolerance():
+    """BS23 with the slow part held: the FSAL right-hand side is an anchor, so each
+    accepted step solves it once; the answer stays within the tolerance's reach."""
+    mr, exact, solved = _multirate_problem(50.0, 2.0)
+    res = integrate(None, np.array([0.0]), 0.0, 2.0, rtol=1e-6, atol=1e-9, multirate=mr)
+    assert abs(res.state[0] - exact(2.0)) < 1e-4
+    assert len(solved) <= res.steps + res.rejected + 1

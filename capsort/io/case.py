@@ -206,6 +206,10 @@ class Numerics(_Section):
     # its finest grid's degree: sources closer than π/(contact_spacing·this) to a
     # wall are served by a grid coarser than their height
     contact_max_degree: Annotated[int, Field(ge=8, le=8192)] = 256
+    # meshed scenes: solve the FE wall correction once per time step and hold it
+    # across the step's inner stages (the membrane's single layer and the wall
+    # images stay fresh in every stage)
+    multirate: bool = False
     nthreads: Annotated[int, Field(ge=1, le=64)] = 1
 
 

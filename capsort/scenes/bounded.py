@@ -147,7 +147,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
         ref, membrane, flow, c.Ca, body_force=c.body_force, contact=contact,
         repulsion=repulsion, volume_correction=nm.volume_correction,
         extra_diagnostics=lambda s: {"wall_distance": walls(s.points())},
-        nthreads=nm.nthreads)
+        hold_long_range=nm.multirate, nthreads=nm.nthreads)
     if nm.time_scheme == "rkc2":
         problem.stiffness = MembraneStiffness(problem, sl, c.Ca)
     stepping = TimeStepping(nm.time_scheme, nm.t_end, nm.dt or 1e-3, nm.adaptive_step,

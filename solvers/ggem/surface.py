@@ -33,6 +33,7 @@ nodes are located in the mesh once per call.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,11 +43,67 @@ from .hybrid import PointForces
 from .kernels import global_free_velocity
 from .walls import ImagePlanes, wall_image_velocity
 
-__all__ = ["SurfaceGGEM", "NEAR_WALL_SPACINGS"]
+__all__ = ["SurfaceGGEM", "LongRange", "NEAR_WALL_SPACINGS"]
 
 #: Wall DOFs within this many coarse node spacings (π/p) of the membrane take
 #: ``u_l`` from the fine (2p) quadrature (``benchmarks/bench_smoothed_sources.py``).
 NEAR_WALL_SPACINGS = 4.0
+
+
+#: Largest extrapolation of the held long range beyond its last anchor, in units
+#: of the interval between its two anchors (:meth:`LongRange.held`).
+MAX_EXTRAPOLATION = 2.0
+
+
+@dataclass
+class LongRange:
+    """The long-range part of one velocity evaluation, to hold across a step's stages.
+
+    What the FE carries: its field and the free-space twin subtracted at the
+    nodes.  Multirate stepping (:class:`capsort.stepping.Stepper`,
+    ``multirate``) solves it at a step's first state (an *anchor*) and, at the
+    stages within the step, extrapolates it linearly in time from the last two
+    anchors (:meth:`held`) while the short range (the single layer, the wall
+    images) is evaluated afresh.
+
+    Attributes
+    ----------
+    dofs : (n_u,) array
+        P2 velocity DOFs of the FE field, the background flow included (``U``).
+    terms : list of (points (m, 3), forces (m, 3), alpha)
+        The smoothed sources, their split forces (``μUa``) and the split's ``α``
+        (``1/a``): the free-space twin ``Σ G_g·F`` is the sum over the terms.
+    """
+
+    dofs: np.ndarray
+    terms: list
+
+    @classmethod
+    def held(cls, anchors, t: float) -> LongRange:
+        """The long range at time ``t`` from ``anchors``, newest first: ``((t_n, L_n), …)``.
+
+        ``L_n + θ (L_n − L_{n−1})`` with ``θ = (t − t_n)/(t_n − t_{n−1})`` (at most
+        :data:`MAX_EXTRAPOLATION`), second order in the step; ``L_n`` itself
+        from a single anchor.  Linear in the DOFs and in the forces, so exact
+        for a long range that varies linearly in time.
+        """
+        (t_n, last), *older = anchors
+        if not older or older[0][0] >= t_n:
+            return last
+        t_m, prev = older[0]
+        theta = min((t - t_n) / (t_n - t_m), MAX_EXTRAPOLATION)
+        if theta <= 0.0:
+            return last
+        return cls((1.0 + theta) * last.dofs - theta * prev.dofs,
+                   [(P, (1.0 + theta) * F, a) for P, F, a in last.terms]
+                   + [(P, -theta * F, a) for P, F, a in prev.terms])
+
+    def free_velocity(self, points: np.ndarray) -> np.ndarray:
+        """``Σ G_g·F`` of the terms at ``points (n, 3)`` (``U``)."""
+        out = np.zeros((len(points), 3))
+        for P, F, alpha in self.terms:
+            out += global_free_velocity(P, F, points, alpha)
+        return out
 
 
 class SurfaceGGEM:
@@ -98,6 +155,9 @@ class SurfaceGGEM:
         The smallest and largest ``α`` of the calls.
     """
 
+    #: Its long-range part can be held across a step's stages (:class:`LongRange`).
+    holds_long_range = True
+
     def __init__(self, solver, single_layer, background=None, source_degree: int | None = None,
                  smooth_degree: int | None = None,
                  near_wall_spacings: float = NEAR_WALL_SPACINGS, contact_spacing: float = 1.0,
@@ -115,7 +175,8 @@ class SurfaceGGEM:
         self.blend = 3.0 * np.pi / self.source_degree
         self.timings = {k: 0.0 for k in ("single_layer", "global_free", "near_wall",
                                          "wall_data", "assembly", "solve", "evaluate")}
-        self.calls = 0
+        self.calls = 0  # evaluations with the long range solved
+        self.stage_calls = 0  # evaluations with it held (multirate stages)
         self.fine_degrees: list[int] = []
 
     @property
@@ -207,11 +268,22 @@ class SurfaceGGEM:
             levels.append(2 * levels[-1])
         return levels
 
-    def velocity(self, surf, traction: np.ndarray) -> SurfaceVelocity:
-        """``background + u_d`` at the nodes of ``surf`` for the traction ``f`` (``μU/a``)."""
-        parts, inside = self.parts(surf, traction)
+    def velocity(self, surf, traction: np.ndarray, frozen: LongRange | None = None
+                 ) -> SurfaceVelocity:
+        """``background + u_d`` at the nodes of ``surf`` for the traction ``f`` (``μU/a``).
+
+        With ``frozen`` (a :class:`LongRange`, e.g. :meth:`hold` of earlier calls'
+        ones) the long-range part is taken from it instead of solved afresh
+        (multirate stepping); the result's ``long_range`` is the part used.
+        """
+        parts, inside, long_range = self._parts(surf, traction, frozen)
         u = sum(parts.values())
-        return SurfaceVelocity(u.T.reshape(surf.grid.shape), inside)
+        return SurfaceVelocity(u.T.reshape(surf.grid.shape), inside, long_range)
+
+    @staticmethod
+    def hold(anchors, t: float) -> LongRange:
+        """The long range to hold at time ``t`` from earlier calls' (:meth:`LongRange.held`)."""
+        return LongRange.held(anchors, t)
 
     def parts(self, surf, traction: np.ndarray) -> tuple[dict, np.ndarray]:
         """The velocity at the nodes of ``surf`` part by part, and which nodes are in the fluid.
@@ -221,23 +293,47 @@ class SurfaceGGEM:
         ``u_fe`` is the FE field at the nodes, the background ``u∞`` included
         (both come from one evaluation); ``u_img`` is zero without images.
         """
+        parts, inside, _ = self._parts(surf, traction, None)
+        return parts, inside
+
+    def _parts(self, surf, traction, frozen):
         X = surf.points()
-        near, smooth, fine, sol = self._solve(surf, traction)
+        if frozen is None:
+            near, smooth, fine, sol = self._solve(surf, traction)
+            dofs = sol.u if self.background is None else sol.u + self.background
+            frozen = LongRange(dofs, [(smooth.points, self.solver.split_forces(smooth)[0],
+                                       self.solver.alpha)])
+        else:  # the short range alone: what the images at the nodes need
+            near, fine = self._near_sources(surf, traction)
         t0 = time.perf_counter()
-        u_img = np.zeros_like(X) if near.planes is None else self._images_at_nodes(near, fine, X)
+        u_img = np.zeros_like(X) if near is None or near.planes is None else \
+            self._images_at_nodes(near, fine, X)
         t1 = time.perf_counter()
         u_sl = self.sl.on_surface(surf, traction).reshape(3, -1).T
         t2 = time.perf_counter()
         # the free-space global part of what the FE carries (the split fraction)
-        u_gf = global_free_velocity(smooth.points, self.solver.split_forces(smooth)[0], X,
-                                    self.solver.alpha)
+        u_gf = frozen.free_velocity(X)
         t3 = time.perf_counter()
-        u_fe, inside = self._fe_at(sol, X)
+        u_fe, inside = self.solver.op.evaluate(frozen.dofs, X)
         t4 = time.perf_counter()
         for name, dt in zip(("near_wall", "single_layer", "global_free", "evaluate"),
                             (t1 - t0, t2 - t1, t3 - t2, t4 - t3), strict=True):
             self.timings[name] += dt
-        return {"u_fe": u_fe, "u_sl": u_sl, "-u_gf": -u_gf, "u_img": u_img}, inside
+        return {"u_fe": u_fe, "u_sl": u_sl, "-u_gf": -u_gf, "u_img": u_img}, inside, frozen
+
+    def _near_sources(self, surf, traction):
+        """The 2p sources and the near-wall levels, for the images only (None without images)."""
+        self.stage_calls += 1
+        if self.solver.images is None:
+            return None, None
+        t1 = time.perf_counter()
+        near = self.sources(surf, traction, self.source_degree)
+        t2 = time.perf_counter()
+        fine = self.contact_sources(surf, traction, near)
+        t3 = time.perf_counter()
+        self.timings["global_free"] += t2 - t1
+        self.timings["near_wall"] += t3 - t2
+        return near, fine
 
     def velocity_at(self, surf, traction: np.ndarray, points: np.ndarray) -> np.ndarray:
         """``background + u_d`` at points in the fluid off the membrane, ``(m, 3)`` in ``U``.
@@ -257,6 +353,7 @@ class SurfaceGGEM:
         """The FE field (the background included) at ``points`` and which lie in the mesh."""
         dofs = sol.u if self.background is None else sol.u + self.background
         return self.solver.op.evaluate(dofs, points)
+
 
     def _solve(self, surf, traction):
         """The quadratures of the load and the FE solution: ``(near, smooth, fine, solution)``.
