@@ -186,18 +186,34 @@ class ShapeRunaway(StopRule):
         dv = abs(ratio - 1.0)
         if not dv <= self.max_volume_drift:
             raise NumericalTrouble(f"volume collapse (V/V0 = {ratio:.3g}, drift beyond "
-                                   f"{self.max_volume_drift:g})", t, None)
+                                   f"{self.max_volume_drift:g}){self._resolution(surface)}",
+                                   t, None)
         self.area_change = max(self.area_change, rel)
         self.volume_drift = max(self.volume_drift, dv)
         if dv > self.warn_volume and not self._warned:
             self._warned = True
             log.warning("volume drift %.2e at t = %.3g exceeds %.0e", dv, t, self.warn_volume)
-        spacing = surface.node_spacing()
-        if spacing > self.warn_spacing and not self._warned_spacing:
+        if self._resolution(surface) and not self._warned_spacing:
             self._warned_spacing = True
-            log.warning("membrane under-resolved at t = %.3g: its nodes are %.2f a apart "
-                        "(stretched %.1fx at degree %d); raise numerics.degree", t, spacing,
-                        spacing * (surface.p + 1) / np.pi, surface.p)
+            log.warning("membrane under-resolved at t = %.3g%s", t, self._resolution(surface))
+
+    def _resolution(self, surface) -> str:
+        """``": its nodes are … apart …; raise numerics.degree"`` when under-resolved, else ``""``.
+
+        Why a volume collapses: in the five measured (Ca 0.25–0.3 on the
+        obstacle at degree 10, 12, 16) the volume first drifted by 2 % when the
+        nodes were 1.07–1.79 a apart, beyond :data:`WARN_NODE_SPACING`, and in
+        the one probed the single layer's flux through the membrane was −20 %
+        of the volume per flow time with its quadrature rule and −7 % with one
+        twice as fine (``benchmarks/volume_flux.py --resolution``): the shape,
+        not the flow, had lost its resolution.
+        """
+        spacing = surface.node_spacing()
+        if spacing <= self.warn_spacing:
+            return ""
+        return (f": its nodes are {spacing:.2f} a apart (stretched "
+                f"{spacing * (surface.p + 1) / np.pi:.1f}x at degree {surface.p}); raise "
+                "numerics.degree")
 
     def summary(self):
         return {"step_area_change": self.area_change, "step_volume_drift": self.volume_drift}

@@ -164,6 +164,10 @@ def test_area_and_volume_rules_fail_a_runaway_or_collapsed_state():
         rule.check_state(2.0, surface(8.0, float("nan")))
     with pytest.raises(NumericalTrouble, match="area runaway"):
         rule.check_state(3.0, surface(4.0 * 6.5, 2.0))
+    stretched = SimpleNamespace(area=lambda: 8.0, volume=lambda: 1.0, p=12,
+                                node_spacing=lambda: 1.5)
+    with pytest.raises(NumericalTrouble, match="1.50 a apart .*raise numerics.degree"):
+        rule.check_state(4.0, stretched)  # the collapse of a membrane that outgrew its degree
 
 
 def test_shape_rule_warns_once_when_the_membrane_outgrows_its_degree(caplog):
