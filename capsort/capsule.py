@@ -266,7 +266,7 @@ class CapsuleProblem:
     # ------------------------------------------------------------------ checkpoints
     def state(self) -> dict:
         return {"volume_restored": self.volume_restored,
-                "volume_restored_max": self.volume_restored_max}
+                "volume_restored_max": self.volume_restored_max, "degree": self.p}
 
     def restore(self, state: dict) -> None:
         self.volume_restored = float(state.get("volume_restored", 0.0))

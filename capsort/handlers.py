@@ -10,7 +10,9 @@ holds (DESIGN §7):
   the first and the last state included;
 * :class:`Checkpoints` — ``checkpoint.h5`` on a regular grid, everything a
   killed run needs to continue (:meth:`capsort.simulation.Simulation.restore`);
-* :class:`ProgressReport` — a bar on a terminal, log lines otherwise.
+* :class:`ProgressReport` — a bar on a terminal, log lines otherwise;
+* :class:`DegreeAdaptation` — raises the capsule's degree when its membrane
+  stretches beyond what the degree resolves.
 
 Times are the scene's (``a/U``; shear ``1/γ̇``).  The sampling grids are
 regular (``k * every`` from the start), so a resumed run samples at the same
@@ -32,11 +34,19 @@ from .stepping import NumericalTrouble
 if TYPE_CHECKING:  # pragma: no cover
     from .simulation import Simulation
 
-__all__ = ["Handler", "Series", "Snapshots", "Checkpoints", "ProgressReport"]
+__all__ = ["Handler", "Series", "Snapshots", "Checkpoints", "ProgressReport",
+           "DegreeAdaptation", "RAISE_NODE_SPACING", "DEGREE_STEP"]
 
 log = logging.getLogger("capsort")
 
 _TIME_TOL = 1e-9  # a step landing this close before a grid time counts as on it
+#: Node spacing (``a``) beyond which :class:`DegreeAdaptation` raises the degree: the
+#: single layer's volume flux with its rule and one twice as fine agreed to 0.1 % of
+#: the volume per flow time up to 0.9 on a Ca 0.3 capsule spreading over the obstacle
+#: and parted beyond 1.1 (:data:`capsort.stop_rules.WARN_NODE_SPACING`).
+RAISE_NODE_SPACING = 0.9
+#: Degrees added at a time (10 -> 14 shrinks the spacing by 11/15).
+DEGREE_STEP = 4
 
 
 class Handler:
@@ -279,3 +289,50 @@ class ProgressReport(Handler):
     def on_end(self, sim):
         if self.bar is not None:
             self.bar.close()
+
+
+class DegreeAdaptation(Handler):
+    """Raise the capsule's degree while its membrane outgrows it, up to ``max_degree``.
+
+    After an accepted step whose nodes are farther apart than ``spacing`` (the
+    largest distance between neighbouring nodes, ``a``), the run goes on at
+    degree ``p + step`` (:meth:`capsort.simulation.Simulation.change_degree`:
+    the same surface resampled, the material points of the finer grid on it).
+    A floppy capsule spreading over the obstacle stretches its membrane 4–6×
+    there and collapses numerically at a fixed degree ≤ 12 once the spacing
+    passes ~1.1; the rest of a run keeps the degree it started with.
+
+    Parameters
+    ----------
+    max_degree : int
+    spacing : float
+        Default :data:`RAISE_NODE_SPACING`.
+    step : int
+        Default :data:`DEGREE_STEP`.
+    """
+
+    name = "degree"
+
+    def __init__(self, max_degree: int, spacing: float = RAISE_NODE_SPACING,
+                 step: int = DEGREE_STEP):
+        self.max_degree, self.spacing, self.step = int(max_degree), float(spacing), int(step)
+        self.changes: list[list[float]] = []  # [t, new degree] per raise
+
+    def on_step(self, sim):
+        p = sim.problem.p
+        if p >= self.max_degree or sim.surface().node_spacing() <= self.spacing:
+            return
+        q = min(p + self.step, self.max_degree)
+        log.info("degree %d -> %d at t = %.4g: the membrane's nodes are %.2f a apart",
+                 p, q, sim.t, sim.surface().node_spacing())
+        sim.change_degree(q)
+        self.changes.append([float(sim.t), q])
+
+    def state(self):
+        return {"changes": np.asarray(self.changes, dtype=float).reshape(-1, 2)}
+
+    def restore(self, state):
+        self.changes = [[float(t), int(q)] for t, q in np.asarray(state["changes"])]
+
+    def summary(self):
+        return {"degree_changes": [[t, int(q)] for t, q in self.changes]}

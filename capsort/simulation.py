@@ -80,6 +80,9 @@ class Simulation:
         Shown in progress reports.
     setup_s : float
         Wall time the scene's setup took (reported in the summary).
+    problem_at : callable ``degree -> problem``, optional
+        The scene's problem at another spherical-harmonic degree, its fixed
+        parts (mesh, operator) shared (:meth:`change_degree`).
 
     Attributes
     ----------
@@ -91,8 +94,9 @@ class Simulation:
     """
 
     def __init__(self, problem, stepping: TimeStepping, handlers=(), stop_rules=(),
-                 label: str = "run", setup_s: float = 0.0):
+                 label: str = "run", setup_s: float = 0.0, problem_at=None):
         self.problem = problem
+        self.problem_at = problem_at
         self.stepping = stepping
         self.label = label
         self.setup_s = float(setup_s)
@@ -110,6 +114,7 @@ class Simulation:
         self.status = "running"
         self.message: str | None = None
         self.steps_before = 0
+        self.rhs_before = self.rejected_before = 0  # of the steppers before a change of degree
         self.wall_before = 0.0
         self._wall0 = None
         self._start_state = problem.initial_state()
@@ -138,6 +143,9 @@ class Simulation:
         self._start_dt = float(checkpoint["dt_next"])
         self.steps_before = int(checkpoint["steps"])
         self.wall_before = float(checkpoint["wall_time_s"])
+        degree = int(checkpoint.get("problem", {}).get("degree", self.problem.p))
+        if degree != self.problem.p:  # the run had raised its degree
+            self.problem = self.problem_at(degree)
         self.problem.restore(checkpoint.get("problem", {}))
         for h in self.handlers:
             if h.name in checkpoint.get("handlers", {}):
@@ -186,6 +194,28 @@ class Simulation:
     def rate(self) -> np.ndarray:
         """Time derivative of the current state (the velocity the state actually has)."""
         return self.stepper.derivative()
+
+    def change_degree(self, degree: int) -> None:
+        """Go on at another spherical-harmonic degree from the current state.
+
+        The problem is the scene's at ``degree`` (``problem_at``); the state is
+        the same surface resampled (its material parametrisation kept: the new
+        grid's nodes are the material points at its own reference angles), the
+        time, the proposed step and the counters carry on.
+        """
+        if self.problem_at is None:
+            raise ValueError("this simulation's scene cannot change the degree")
+        old, stepper = self.problem, self.stepper
+        state = old.surface(self.state).upsample(degree).coeffs
+        self.problem = self.problem_at(degree)
+        self.problem.restore(old.state())
+        self._start_state, self._start_t = state, self.t
+        if stepper is not None:
+            self._start_dt = stepper.dt
+            self.steps_before += stepper.steps
+            self.rhs_before += stepper.n_rhs
+            self.rejected_before += stepper.rejected
+        self._build()
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> StepInfo:
@@ -240,8 +270,9 @@ class Simulation:
         s = dict(status=self.status, stop_reason=self.stop_reason, message=self.message,
                  steps=self.steps, wall_time_s=self.wall_time, setup_s=self.setup_s,
                  t_end=float(self.t), time_scheme=self.stepping.scheme,
-                 rhs_evaluations=self.stepper.n_rhs if self.stepper else 0,
-                 rejected_steps=self.stepper.rejected if self.stepper else 0)
+                 rhs_evaluations=self.rhs_before + (self.stepper.n_rhs if self.stepper else 0),
+                 rejected_steps=self.rejected_before
+                 + (self.stepper.rejected if self.stepper else 0))
         s.update(self.problem.summary())
         for item in self.handlers + self.stop_rules:
             s.update(item.summary())

@@ -377,3 +377,38 @@ def test_repulsion_without_the_limiter():
                        progress="none").problem
     assert with_both.contact is not None and with_both.repulsion is not None
     assert force_only.contact is None and force_only.repulsion is not None
+
+
+def test_degree_raised_mid_run_goes_on_on_the_same_surface(tmp_path):
+    """``numerics.max_degree``: a run whose degree is raised (8 -> 12, forced at the first
+    step here by a zero spacing threshold) goes on from the same surface, resampled with
+    its material parametrisation, and so moves like the run at degree 12 from the start.
+
+    The sphere is exact at any degree and the first step (dt = 1e-3) moves it by 2e-3,
+    so the two runs differ by that step's degree-8 error only: measured 2e-6 in the
+    axial speed; 1e-5 allows for round-off and would be exceeded many times over by a
+    mislabelled resampling (the membrane would see a spurious strain) or a reference
+    left at degree 8.  A checkpoint written after the raise resumes at degree 12.
+    """
+    from capsort.handlers import DegreeAdaptation
+    from capsort.scenes.bounded import setup
+
+    case = case_with(capsule__Ca=0.05, numerics__t_end=0.5, numerics__max_degree=12)
+    (tmp_path / "run").mkdir()
+    sim = setup(case, tmp_path / "run", progress="none")
+    sim.handler(DegreeAdaptation).spacing = 0.0
+    raised = sim.run()
+    fixed = capsort.run(case_with(capsule__Ca=0.05, numerics__t_end=0.5,
+                                  numerics__degree=12, numerics__max_degree=12))
+    assert raised.summary["degree"] == 12
+    assert [q for _, q in raised.summary["degree_changes"]] == [12]
+    assert "degree_changes" not in fixed.summary or not fixed.summary["degree_changes"]
+    v, v_ref = axial_speed(raised, 0.2), axial_speed(fixed, 0.2)
+    assert abs(v / v_ref - 1) < 1e-5, (v, v_ref)
+    # the area change (1.0e-3 here) to the time-stepping error: the step controller
+    # restarts at the raise, so the step sequences differ (measured 3e-6 apart)
+    assert abs(raised.summary["max_area_change"] - fixed.summary["max_area_change"]) < 1e-5
+    again = setup(case, progress="none")
+    again.restore(read_checkpoint(tmp_path / "run"))
+    assert again.problem.p == 12
+    assert again.problem.surface(again.state).p == 12

@@ -31,7 +31,7 @@ from capsort.solvers.single_layer import SingleLayer
 
 from ..capsule import CapsuleProblem, reference_shape
 from ..contact import ContactLimiter, WallRepulsion
-from ..handlers import Checkpoints, Handler, ProgressReport, Series, Snapshots
+from ..handlers import Checkpoints, DegreeAdaptation, Handler, ProgressReport, Series, Snapshots
 from ..io.case import CaseError, default_outlet_station
 from ..membrane import Membrane
 from ..simulation import Simulation, TimeStepping
@@ -124,38 +124,51 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     local_alpha = None
     if nm.ggem_local_alpha and choice == "mesh":
         local_alpha = LocalAlpha(mesh, alpha, cutoff, probe[0], exclude=exclude)
-    sl = SingleLayer(nm.degree, nthreads=nm.nthreads)
     walls = BoundaryDistance(mesh, "wall")
     images = None
     if nm.wall_images:
         patches = [BoundaryDistance(mesh, "wall", triangles=t) for t in smooth_patches(mesh)]
         images = WallImages(patches, h_max=nm.wall_image_range * h, walls=walls)
-    flow = SurfaceGGEM(GGEMSolver(op, alpha, cutoff, images=images), sl,
+    flow = SurfaceGGEM(GGEMSolver(op, alpha, cutoff, images=images),
+                       SingleLayer(nm.degree, nthreads=nm.nthreads),
                        background=background.u, contact_spacing=nm.contact_spacing,
                        max_degree=nm.contact_max_degree,
                        local_alpha=local_alpha)
-    ref = reference_shape(c.shape, nm.degree, c.aspect_ratio, c.axis, center)
-    _check_start(ref, flow, walls)
-    repulsion = contact = None
-    if nm.wall_repulsion > 0:
-        repulsion = WallRepulsion(walls, c.Ca, nm.wall_repulsion, nm.wall_repulsion_range)
-        if nm.contact_limiter:
-            contact = ContactLimiter(walls, nm.wall_repulsion_range, ref.sgrid, nm.nthreads)
-    membrane = Membrane(ref, law=c.law, Cb=c.Cb, skalak_C=c.skalak_C, prestress=c.prestress,
-                        upsample=nm.upsample, nthreads=nm.nthreads)
-    problem = CapsuleProblem(
-        ref, membrane, flow, c.Ca, body_force=c.body_force, contact=contact,
-        repulsion=repulsion, volume_correction=nm.volume_correction,
-        extra_diagnostics=lambda s: {"wall_distance": walls(s.points())},
-        hold_long_range=nm.multirate, nthreads=nm.nthreads)
-    if nm.time_scheme == "rkc2":
-        problem.stiffness = MembraneStiffness(problem, sl, c.Ca)
+
+    def problem_at(degree: int) -> CapsuleProblem:
+        """The capsule problem at ``degree`` on the one flow (its solver and mesh reused)."""
+        sl = SingleLayer(degree, nthreads=nm.nthreads)
+        flow.use_single_layer(sl)
+        ref = reference_shape(c.shape, degree, c.aspect_ratio, c.axis, center)
+        repulsion = contact = None
+        if nm.wall_repulsion > 0:
+            repulsion = WallRepulsion(walls, c.Ca, nm.wall_repulsion, nm.wall_repulsion_range)
+            if nm.contact_limiter:
+                contact = ContactLimiter(walls, nm.wall_repulsion_range, ref.sgrid,
+                                         nm.nthreads)
+        upsample = None if nm.upsample is None else round(nm.upsample * degree / nm.degree)
+        membrane = Membrane(ref, law=c.law, Cb=c.Cb, skalak_C=c.skalak_C,
+                            prestress=c.prestress, upsample=upsample, nthreads=nm.nthreads)
+        problem = CapsuleProblem(
+            ref, membrane, flow, c.Ca, body_force=c.body_force, contact=contact,
+            repulsion=repulsion, volume_correction=nm.volume_correction,
+            extra_diagnostics=lambda s: {"wall_distance": walls(s.points())},
+            hold_long_range=nm.multirate, nthreads=nm.nthreads)
+        if nm.time_scheme == "rkc2":
+            problem.stiffness = MembraneStiffness(problem, sl, c.Ca)
+        return problem
+
+    problem = problem_at(nm.degree)
+    _check_start(problem.reference, flow, walls)
     stepping = TimeStepping(nm.time_scheme, nm.t_end, nm.dt or 1e-3, nm.adaptive_step,
                             atol=nm.step_tol or BOUNDED_STEP_TOL, dt_max=BOUNDED_DT_MAX)
     station = default_outlet_station(scene)
     series = Series(SAMPLE_EVERY)
-    sim = Simulation(problem, stepping, label=f"{scene.kind} Ca={c.Ca:g}")
+    sim = Simulation(problem, stepping, label=f"{scene.kind} Ca={c.Ca:g}",
+                     problem_at=problem_at)
     sim.add(series).add(Snapshots(o.snapshot_every))
+    if nm.max_degree > nm.degree:
+        sim.add(DegreeAdaptation(nm.max_degree))
     if scene.kind == "device":
         sim.add(DeviceStages(series, scene, station))
     if out is not None:
@@ -164,6 +177,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     if background.has_flow:
         sim.add(OutletReached(station))
     sim.add(Stagnation(STAGNATION_WINDOW, STAGNATION_DISTANCE))
+    ref = problem.reference
     sim.add(ShapeRunaway(ref.area(), ref.volume())).add(LeftDomain(flow.inside))
     sim.extra_summary.update(scene=scene.kind, fe_unknowns=int(op.n_u + op.n_p),
                              ggem_alpha=alpha, ggem_cutoff=cutoff, ggem_edge_length=h)

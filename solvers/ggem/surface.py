@@ -165,14 +165,12 @@ class SurfaceGGEM:
         self.solver = solver
         self.local_alpha = local_alpha
         self.alpha_range = [np.inf, 0.0]  # smallest and largest α used
-        self.sl = single_layer
         self.background = None if background is None else np.asarray(background, dtype=float)
-        self.source_degree = int(source_degree or 2 * single_layer.p)
-        self.smooth_degree = int(smooth_degree or single_layer.p)
+        self._degrees = (source_degree, smooth_degree)
+        self.use_single_layer(single_layer)
         self.near_wall_spacings = float(near_wall_spacings)
         self.contact_spacing = float(contact_spacing)
         self.max_degree = int(max_degree)
-        self.blend = 3.0 * np.pi / self.source_degree
         self.timings = {k: 0.0 for k in ("single_layer", "global_free", "near_wall",
                                          "wall_data", "assembly", "solve", "evaluate")}
         self.calls = 0  # evaluations with the long range solved
@@ -182,6 +180,18 @@ class SurfaceGGEM:
     @property
     def alpha(self) -> float:
         return self.solver.alpha
+
+    def use_single_layer(self, single_layer) -> None:
+        """Serve capsules of ``single_layer``'s degree from now on (the counters carry on).
+
+        The source grids follow it (``2p`` and ``p`` unless given explicitly);
+        the solver, its operator and the wall data are the same for any degree.
+        """
+        source, smooth = self._degrees
+        self.sl = single_layer
+        self.source_degree = int(source or 2 * single_layer.p)
+        self.smooth_degree = int(smooth or single_layer.p)
+        self.blend = 3.0 * np.pi / self.source_degree
 
     def sources(self, surf, traction: np.ndarray, degree: int) -> PointForces:
         """Point forces ``F_j = f_j w_j`` at the grid nodes ``y_j`` of ``degree`` (with planes)."""
