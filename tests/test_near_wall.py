@@ -503,3 +503,30 @@ def test_child_nodes_partition_the_finer_grid_by_nearest_parent(p):
     assert np.array_equal(parent, nearest)
     together = child_nodes(p, 2 * p, np.arange(0, gp.npoints, 7))
     assert np.array_equal(together, np.flatnonzero(np.isin(parent, np.arange(0, gp.npoints, 7))))
+
+
+def test_held_long_range_equals_the_solved_one_at_its_anchor_and_is_solved_by_walls(wall_box):
+    """Multirate stages (``SurfaceGGEM.velocity(..., frozen=…)``): holding a call's own
+    long range reproduces that call bit for bit (the stage and the anchor differ only
+    in what they hold, not in how they sum); far from the walls the hold is used (no FE
+    solve), while a capsule whose near-wall levels are on (0.03 above the floor) is
+    solved afresh, since its wall data change on the time it takes to cross the gap."""
+    from capsort.geometry.surface import sphere
+    from capsort.solvers.ggem.surface import SurfaceGGEM
+    from capsort.solvers.single_layer import SingleLayer
+
+    op, h, patches = wall_box
+    solver = GGEMSolver(op, 0.0, 0.0, images=WallImages(patches, h_max=3.0 * h))
+    p = 8
+    flow = SurfaceGGEM(solver, SingleLayer(p))
+    for z, held_used in ((2.5, True), (1.03, False)):
+        surf = sphere(p, center=(0.1, -0.05, z))
+        th, ph = surf.sgrid.theta_grid(), surf.sgrid.phi_grid()
+        traction = np.broadcast_to(np.stack([np.cos(th) * np.sin(ph), np.sin(th) + 0.3,
+                                             np.cos(2 * th)]), (3,) + surf.grid.shape[1:]).copy()
+        fresh = flow.velocity(surf, traction)
+        calls, stages = flow.calls, flow.stage_calls
+        held = flow.velocity(surf, traction, frozen=fresh.long_range)
+        assert np.array_equal(held.u, fresh.u)
+        assert (flow.stage_calls - stages, flow.calls - calls) == ((1, 0) if held_used
+                                                                   else (0, 1))

@@ -308,13 +308,20 @@ class SurfaceGGEM:
 
     def _parts(self, surf, traction, frozen):
         X = surf.points()
+        near = fine = None
+        if frozen is not None:  # the short range alone: what the images at the nodes need
+            near, fine = self._near_sources(surf, traction)
+            if fine is not None:
+                # The near-wall levels are on: the wall data change on the time the
+                # capsule takes to cross the gap, and the stage is dear anyway.
+                frozen = None
+            else:
+                self.stage_calls += 1
         if frozen is None:
-            near, smooth, fine, sol = self._solve(surf, traction)
+            near, smooth, fine, sol = self._solve(surf, traction, near, fine)
             dofs = sol.u if self.background is None else sol.u + self.background
             frozen = LongRange(dofs, [(smooth.points, self.solver.split_forces(smooth)[0],
                                        self.solver.alpha)])
-        else:  # the short range alone: what the images at the nodes need
-            near, fine = self._near_sources(surf, traction)
         t0 = time.perf_counter()
         u_img = np.zeros_like(X) if near is None or near.planes is None else \
             self._images_at_nodes(near, fine, X)
@@ -333,7 +340,6 @@ class SurfaceGGEM:
 
     def _near_sources(self, surf, traction):
         """The 2p sources and the near-wall levels, for the images only (None without images)."""
-        self.stage_calls += 1
         if self.solver.images is None:
             return None, None
         t1 = time.perf_counter()
@@ -365,11 +371,12 @@ class SurfaceGGEM:
         return self.solver.op.evaluate(dofs, points)
 
 
-    def _solve(self, surf, traction):
+    def _solve(self, surf, traction, near=None, fine=None):
         """The quadratures of the load and the FE solution: ``(near, smooth, fine, solution)``.
 
         ``fine`` is the near-wall levels' set (None when not needed); times its
-        parts into :attr:`timings`.
+        parts into :attr:`timings`.  ``near`` and ``fine`` already found
+        (:meth:`_near_sources`) are used as they are.
         """
         self.calls += 1
         t = self.timings
@@ -379,11 +386,14 @@ class SurfaceGGEM:
         a = self.alpha_range
         a[0], a[1] = min(a[0], solver.alpha), max(a[1], solver.alpha)
         t1 = time.perf_counter()
-        near = self.sources(surf, traction, self.source_degree)
+        found = near is not None
+        if not found:
+            near = self.sources(surf, traction, self.source_degree)
         smooth = (near if self.smooth_degree == self.source_degree
                   else self.sources(surf, traction, self.smooth_degree))
         t2 = time.perf_counter()
-        fine = None if near.planes is None else self.contact_sources(surf, traction, near)
+        if not found and near.planes is not None:
+            fine = self.contact_sources(surf, traction, near)
         t3 = time.perf_counter()
         dirichlet = solver.wall_data(near, coarse=smooth,
                                      near=self.near_wall_spacings * np.pi / self.smooth_degree,
