@@ -300,7 +300,11 @@ class DegreeAdaptation(Handler):
     the same surface resampled, the material points of the finer grid on it).
     A floppy capsule spreading over the obstacle stretches its membrane 4–6×
     there and collapses numerically at a fixed degree ≤ 12 once the spacing
-    passes ~1.1; the rest of a run keeps the degree it started with.
+    passes ~1.1; the rest of a run keeps the degree it started with.  Opt-in
+    (``numerics.max_degree``): raised from 10 to 14 and 18 while wrapping the
+    obstacle's rear edge, the Ca 0.3 capsule released at 0.15 crawled there
+    (dt 2e-4), whereas started at degree 16 it passes — a late raise keeps the
+    shape the low degree made.
 
     Parameters
     ----------

@@ -168,8 +168,8 @@ class Capsule(_Section):
 class Numerics(_Section):
     degree: Annotated[int, Field(ge=4, le=64)] = 16
     # meshed scenes: raise the degree by 4 (up to this) whenever the membrane's nodes
-    # are stretched farther apart than 0.9 a; at or below degree: the degree is fixed
-    max_degree: Annotated[int, Field(ge=4, le=64)] = 24
+    # are stretched farther apart than 0.9 a; null (or at most degree): fixed
+    max_degree: Annotated[int, Field(ge=4, le=64)] | None = None
     upsample: Annotated[int, Field(ge=4, le=128)] | None = None  # de-aliasing degree
     t_end: Positive = 100.0
     time_scheme: Literal["bs23", "rkc2", "rk3", "rk4"] = "bs23"  # rk3/rk4 need a fixed dt

@@ -167,7 +167,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     sim = Simulation(problem, stepping, label=f"{scene.kind} Ca={c.Ca:g}",
                      problem_at=problem_at)
     sim.add(series).add(Snapshots(o.snapshot_every))
-    if nm.max_degree > nm.degree:
+    if nm.max_degree is not None and nm.max_degree > nm.degree:
         sim.add(DegreeAdaptation(nm.max_degree))
     if scene.kind == "device":
         sim.add(DeviceStages(series, scene, station))
