@@ -42,10 +42,9 @@ def demo_case(Ca: float = 0.05) -> dict:
         "scene": {"kind": "device", "inlet_length": 8.0, "diffuser": {"length": 8.0},
                   "mesh": {"h_max": 2.0, "h_min": 0.6}},
         "capsule": {"Ca": Ca, "Cb": 0.01, "h_ini": 0.3},
-        # RKC2 for the stiff capsule, whose BS23 step sits at the explicit stability
-        # limit; BS23 for the floppy one, where it is cheaper (benchmarks/results/)
-        "numerics": {"degree": 10, "t_end": 30.0,
-                     "time_scheme": "rkc2" if Ca < 0.1 else "bs23"},
+        # the time scheme by default (auto): RKC2 for the stiff capsule, whose BS23 step
+        # would sit at the explicit stability limit; BS23 for the floppy one
+        "numerics": {"degree": 10, "t_end": 30.0},
         "output": {"snapshot_every": 1.0, "checkpoint_every": 5.0, "progress": "log"},
     }
 

@@ -12,13 +12,31 @@ at the sphere for p = 10, 0.98 p/Ca for p = 16 (neo-Hookean, Cb = 0.01).
 
 from __future__ import annotations
 
+import logging
 import time
 
 import numpy as np
 
 from .stepping import power_spectral_radius
 
-__all__ = ["MembraneStiffness"]
+__all__ = ["MembraneStiffness", "choose_time_scheme", "BS23_STABILITY", "ACCURATE_STEP"]
+
+log = logging.getLogger("capsort")
+
+#: Where BS23's stability region meets the negative real axis: its stable step is
+#: ``BS23_STABILITY / ρ``.
+BS23_STABILITY = 2.51
+#: The step an error-controlled scheme takes for accuracy at the default tolerances
+#: (flow times): RKC2's median step along the stiff capsule's inlet duct (0.10;
+#: `benchmarks/results/multirate.md`, `B2`) and the floppy capsule's BS23 step
+#: (0.078, at its stability limit: `benchmarks/results/time_schemes.md`).
+ACCURATE_STEP = 0.1
+#: RKC2 pays where BS23's stable step is below this fraction of the accurate one.
+#: Per flow time BS23 pinned at its limit takes ``3 ρ / 2.51`` right-hand sides
+#: and RKC2 ``(2 + √(1.54 ρ h)) / h``; at ``h = 0.1`` they cross at ``ρ ≈ 40``,
+#: a stable step of 0.063.  Measured on either side: Ca 0.05 (``ρ`` 180–220)
+#: 2.0–2.6× fewer with RKC2, Ca 0.3 at degree 10 (``ρ`` ≈ 32) 1.4× more.
+RKC2_BELOW = 0.6
 
 
 class MembraneStiffness:
@@ -64,3 +82,22 @@ class MembraneStiffness:
             self.seconds += time.perf_counter() - t0
         self.calls += 1
         return self.rho
+
+
+def choose_time_scheme(stiffness: MembraneStiffness, coeffs: np.ndarray,
+                       dt_max: float = np.inf) -> str:
+    """``numerics.time_scheme: auto``: ``"rkc2"`` or ``"bs23"`` from the membrane's stiffness.
+
+    ``ρ`` (the spectral-radius bound of ``stiffness`` at the initial state
+    ``coeffs``, bending included through the load) sets BS23's stable step
+    ``2.51/ρ``; where that is below :data:`RKC2_BELOW` × the accurate step
+    (:data:`ACCURATE_STEP`, or the scene's largest step ``dt_max`` if smaller)
+    BS23 would be pinned at its stability limit and RKC2 is cheaper, else BS23
+    (third order) is.
+    """
+    rho = float(stiffness(0.0, coeffs))
+    stable = BS23_STABILITY / rho
+    scheme = "rkc2" if stable < RKC2_BELOW * min(ACCURATE_STEP, dt_max) else "bs23"
+    log.info("time scheme %s: the membrane's stiffness %.3g per flow time limits BS23's step "
+             "to %.3g", scheme, rho, stable)
+    return scheme

@@ -53,8 +53,14 @@ def test_demo_is_the_device_pair():
     assert sorted(c.capsule.Ca for c in cases) == [0.05, 0.3]
     # the resolved near-wall treatment, as every case gets by default: no volume top-up
     assert all(c.numerics.wall_images and not c.numerics.volume_correction for c in cases)
-    # the stiff capsule with the scheme whose step is not pinned by its stiffness
-    assert [c.numerics.time_scheme for c in cases] == ["rkc2", "bs23"]
+    # the time scheme chosen from the membrane's stiffness: RKC2 for the stiff capsule
+    # (BS23's stable step 2.51/ρ ≈ 0.012 there), BS23 for the floppy one (≈ 0.07, near
+    # the accurate step)
+    from capsort.scenes.bounded import setup
+
+    assert all(c.numerics.time_scheme == "auto" for c in cases)
+    schemes = [setup(c, progress="none").stepping.scheme for c in cases]
+    assert schemes == ["rkc2", "bs23"]
 
 
 def test_overrides_apply_and_validate():

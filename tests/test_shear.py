@@ -92,9 +92,12 @@ def test_small_deformation_D_is_25_12_Ca():
 def test_rkc2_matches_bs23_with_fewer_right_hand_sides():
     """RKC2 (stages from the power-method stiffness) on the stiff Ca = 0.01 case: the same D
     as BS23 to 1e-3 relative, with fewer right-hand sides (its step is not held at the
-    explicit limit 2.6 Ca/p).  Measured: 0.0208406 vs 0.0208405, 272 vs 937 RHS."""
-    bs, _ = run_shear(0.01, t_end=1.0)
-    rk, _ = run_shear(0.01, t_end=1.0, time_scheme="rkc2")
+    explicit limit 2.6 Ca/p).  Measured: 0.0208406 vs 0.0208405, 272 vs 937 RHS.  The
+    default scheme (``auto``) picks RKC2 here: BS23's stable step 2.51/ρ ≈ 0.003 is far
+    below the accurate one."""
+    bs, _ = run_shear(0.01, t_end=1.0, time_scheme="bs23")
+    rk, _ = run_shear(0.01, t_end=1.0)
+    assert rk.summary["time_scheme"] == "rkc2" and bs.summary["time_scheme"] == "bs23"
     D_bs, D_rk = bs.series["taylor_D"][-1], rk.series["taylor_D"][-1]
     assert abs(D_rk / D_bs - 1) < 1e-3, (D_rk, D_bs)
     assert rk.summary["rhs_evaluations"] < 0.6 * bs.summary["rhs_evaluations"]
@@ -105,7 +108,7 @@ def test_fixed_step_rk3_agrees_and_an_unstable_step_fails_cleanly():
     exceeds the explicit stability limit (~2.6 Ca/p): the run ends ``failed`` with an area
     runaway, and its last recorded state is the last good one (finite, area < 6 A0)."""
     Ca, p = 0.075, 8
-    ref, _ = run_shear(Ca, t_end=1.0)
+    ref, _ = run_shear(Ca, t_end=1.0, time_scheme="bs23")
     r, _ = run_shear(Ca, t_end=1.0, time_scheme="rk3", dt=2.0 * Ca / p)
     assert abs(r.series["taylor_D"][-1] - ref.series["taylor_D"][-1]) < 1e-4
     bad, sim = run_shear(Ca, t_end=1.0, time_scheme="rk3", dt=3.5 * Ca / p)

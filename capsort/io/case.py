@@ -172,7 +172,9 @@ class Numerics(_Section):
     max_degree: Annotated[int, Field(ge=4, le=64)] | None = None
     upsample: Annotated[int, Field(ge=4, le=128)] | None = None  # de-aliasing degree
     t_end: Positive = 100.0
-    time_scheme: Literal["bs23", "rkc2", "rk3", "rk4"] = "bs23"  # rk3/rk4 need a fixed dt
+    # auto: rkc2 where the membrane's stiffness pins bs23's step below the accurate one
+    # (capsort.stiffness.choose_time_scheme), else bs23; rk3/rk4 need a fixed dt
+    time_scheme: Literal["auto", "bs23", "rkc2", "rk3", "rk4"] = "auto"
     dt: Positive | None = None  # bs23, rkc2: first step; rk3/rk4: the fixed step
     # bs23, rkc2: absolute error per step of the position coefficients (a); None: the
     # scene's default (meshed scenes 2e-4; shear 1e-5 relative to the largest coefficient)
@@ -234,8 +236,8 @@ class Numerics(_Section):
 
     @property
     def adaptive_step(self) -> bool:
-        """Whether the step is error-controlled (``bs23``, ``rkc2``) or fixed (``rk3``, ``rk4``)."""
-        return self.time_scheme in ("bs23", "rkc2")
+        """Whether the step is error-controlled (``auto``, ``bs23``, ``rkc2``) or fixed."""
+        return self.time_scheme in ("auto", "bs23", "rkc2")
 
     @model_validator(mode="after")
     def _fixed_step(self) -> Numerics:

@@ -35,7 +35,7 @@ from ..handlers import Checkpoints, DegreeAdaptation, Handler, ProgressReport, S
 from ..io.case import CaseError, default_outlet_station
 from ..membrane import Membrane
 from ..simulation import Simulation, TimeStepping
-from ..stiffness import MembraneStiffness
+from ..stiffness import MembraneStiffness, choose_time_scheme
 from ..stop_rules import LeftDomain, OutletReached, ShapeRunaway, Stagnation
 from ..study.stages import stage_stations, stage_values
 from .meshes import build_mesh, stokes_operator
@@ -154,13 +154,15 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
             repulsion=repulsion, volume_correction=nm.volume_correction,
             extra_diagnostics=lambda s: {"wall_distance": walls(s.points())},
             hold_long_range=nm.multirate, nthreads=nm.nthreads)
-        if nm.time_scheme == "rkc2":
-            problem.stiffness = MembraneStiffness(problem, sl, c.Ca)
+        problem.stiffness = MembraneStiffness(problem, sl, c.Ca)  # used by RKC2 only
         return problem
 
     problem = problem_at(nm.degree)
     _check_start(problem.reference, flow, walls)
-    stepping = TimeStepping(nm.time_scheme, nm.t_end, nm.dt or 1e-3, nm.adaptive_step,
+    scheme = nm.time_scheme
+    if scheme == "auto":
+        scheme = choose_time_scheme(problem.stiffness, problem.initial_state(), BOUNDED_DT_MAX)
+    stepping = TimeStepping(scheme, nm.t_end, nm.dt or 1e-3, nm.adaptive_step,
                             atol=nm.step_tol or BOUNDED_STEP_TOL, dt_max=BOUNDED_DT_MAX)
     station = default_outlet_station(scene)
     series = Series(SAMPLE_EVERY)

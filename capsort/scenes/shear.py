@@ -34,7 +34,7 @@ from ..capsule import CapsuleProblem, reference_shape
 from ..handlers import Checkpoints, Handler, ProgressReport, Series, Snapshots
 from ..membrane import Membrane
 from ..simulation import Simulation, TimeStepping
-from ..stiffness import MembraneStiffness
+from ..stiffness import MembraneStiffness, choose_time_scheme
 from ..stop_rules import ShapeRunaway, SteadyState
 
 __all__ = ["setup", "simple_shear", "SHEAR_DT_MAX", "SHEAR_RTOL"]
@@ -85,13 +85,15 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
                              body_force=c.body_force,
                              volume_correction=nm.volume_correction,
                              nthreads=nm.nthreads)
-    if nm.time_scheme == "rkc2":
-        problem.stiffness = MembraneStiffness(problem, sl, c.Ca)
+    problem.stiffness = MembraneStiffness(problem, sl, c.Ca)  # used by RKC2 only
+    scheme = nm.time_scheme
+    if scheme == "auto":
+        scheme = choose_time_scheme(problem.stiffness, problem.initial_state(), SHEAR_DT_MAX)
     dt = nm.dt
     if dt is None:  # inside the explicit stability limit ~2.6 Ca/p
         dt = min(SHEAR_DT_MAX, 2.0 * c.Ca / nm.degree)
     atol, rtol = (1e-12, SHEAR_RTOL) if nm.step_tol is None else (nm.step_tol, 0.0)
-    stepping = TimeStepping(nm.time_scheme, nm.t_end, dt, nm.adaptive_step, atol=atol,
+    stepping = TimeStepping(scheme, nm.t_end, dt, nm.adaptive_step, atol=atol,
                             rtol=rtol, dt_max=SHEAR_DT_MAX)
     series = Series(SAMPLE_EVERY)
     sim = Simulation(problem, stepping, label=f"shear Ca={c.Ca:g}")
