@@ -303,8 +303,9 @@ class DegreeAdaptation(Handler):
     passes ~1.1; the rest of a run keeps the degree it started with.  Opt-in
     (``numerics.max_degree``): raised from 10 to 14 and 18 while wrapping the
     obstacle's rear edge, the Ca 0.3 capsule released at 0.15 crawled there
-    (dt 2e-4), whereas started at degree 16 it passes — a late raise keeps the
-    shape the low degree made.
+    (dt 2e-4), whereas started at degree 16 it passes; the Ca 0.2 capsule raised
+    from 10 to 14 reached the outlet 20 % off the run started at 14 — a late raise
+    keeps the shape the low degree made.
 
     Parameters
     ----------
