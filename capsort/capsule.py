@@ -104,7 +104,6 @@ class CapsuleProblem:
         self.volume_restored_max = 0.0
         self.left_domain: str | None = None
         self.hold_long_range = bool(hold_long_range)
-        self.long_range = None  # the flow's long-range part of the last evaluation
 
     # ------------------------------------------------------------------ state
     def initial_state(self) -> np.ndarray:
@@ -129,20 +128,22 @@ class CapsuleProblem:
                 * surf.normal
         return f
 
-    def velocity(self, surf: CapsuleSurface, frozen=None) -> np.ndarray:
+    def velocity(self, surf: CapsuleSurface) -> np.ndarray:
         """Node velocity ``u = u∞ + disturbance(traction)``, shape (3, ntheta, nphi).
 
         Nodes outside the fluid get NaN: a trial Runge–Kutta stage that
         overshoots a wall is then rejected and retried with a smaller step; an
         accepted state with a node outside is caught by the
-        :class:`capsort.stop_rules.LeftDomain` rule.  ``frozen``: the flow's
-        long-range part to hold (:meth:`stage_rhs`); the one used is kept in
-        :attr:`long_range`.
+        :class:`capsort.stop_rules.LeftDomain` rule.
         """
+        return self._velocity(surf, None)[0]
+
+    def _velocity(self, surf, frozen):
+        """:meth:`velocity` with the flow's long-range part held at ``frozen`` (None:
+        solved), and the long-range part used."""
         traction = self.traction(surf)
         res = (self.flow.velocity(surf, traction) if frozen is None
                else self.flow.velocity(surf, traction, frozen=frozen))
-        self.long_range = res.long_range
         u = res.u
         if not np.all(res.inside):
             out = ~res.inside
@@ -153,28 +154,30 @@ class CapsuleProblem:
             u = u.reshape(3, -1).copy()
             u[:, out] = np.nan
             u = u.reshape(surf.grid.shape)
-        return u
+        return u, res.long_range
 
     def rhs(self, t: float, coeffs: np.ndarray) -> np.ndarray:
         """Time derivative of the position coefficients (projection of the velocity)."""
-        return self.stage_rhs(t, coeffs, None)
+        return self._rate(coeffs, None)[0]
 
     def anchor_rhs(self, t: float, coeffs: np.ndarray) -> tuple[np.ndarray, object]:
         """:meth:`rhs` and the flow's long-range part it solved (multirate: a step's anchor)."""
-        rate = self.stage_rhs(t, coeffs, None)
-        return rate, self.long_range
+        return self._rate(coeffs, None)
 
     def stage_rhs(self, t: float, coeffs: np.ndarray, anchors) -> np.ndarray:
         """:meth:`rhs` with the flow's long-range part held (``flow.hold(anchors, t)``).
 
-        ``anchors``: ``((t_n, part_n), …)`` newest first, from :meth:`anchor_rhs`;
-        None: solved afresh.
+        ``anchors``: ``((t_n, part_n), …)`` newest first, from :meth:`anchor_rhs`.
         """
+        return self._rate(coeffs, self.flow.hold(anchors, t))[0]
+
+    def _rate(self, coeffs, frozen):
+        """The coefficients' rate and the long-range part used (``frozen``: held)."""
         surf = self.surface(coeffs)
-        u = self.velocity(surf, None if anchors is None else self.flow.hold(anchors, t))
+        u, long_range = self._velocity(surf, frozen)
         if self.contact is None or not np.all(np.isfinite(u)):
-            return self.grid.analysis(u, self.nthreads)
-        return self.contact.coefficients(surf, u)
+            return self.grid.analysis(u, self.nthreads), long_range
+        return self.contact.coefficients(surf, u), long_range
 
     @property
     def multirate(self):

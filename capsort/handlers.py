@@ -325,11 +325,14 @@ class DegreeAdaptation(Handler):
 
     def on_step(self, sim):
         p = sim.problem.p
-        if p >= self.max_degree or sim.surface().node_spacing() <= self.spacing:
+        if p >= self.max_degree:
+            return
+        spacing = sim.surface().node_spacing()
+        if spacing <= self.spacing:
             return
         q = min(p + self.step, self.max_degree)
         log.info("degree %d -> %d at t = %.4g: the membrane's nodes are %.2f a apart",
-                 p, q, sim.t, sim.surface().node_spacing())
+                 p, q, sim.t, spacing)
         sim.change_degree(q)
         self.changes.append([float(sim.t), q])
 

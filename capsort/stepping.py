@@ -20,9 +20,10 @@ Schemes (``method``):
   ``O(sqrt(rho dt))`` right-hand sides per step instead of ``O(rho dt)``.  The
   membrane spectrum is nearly real and negative (single layer times elastic
   stiffness, both symmetric positive), which is what RKC needs;
-  ``spectral_radius(t, y)`` supplies the bound (:func:`power_spectral_radius`
-  estimates one).  Fixed step ``dt`` by default; with ``adaptive=True`` the
-  step comes from the local-error estimate of Sommeijer et al. (1997),
+  ``spectral_radius(t, y)`` supplies the bound
+  (:func:`capsort.schemes.power_spectral_radius` estimates one).  Fixed step
+  ``dt`` by default; with ``adaptive=True`` the step comes from the
+  local-error estimate of Sommeijer et al. (1997),
   ``(12 (y_n - y_{n+1}) + 6 h (F_n + F_{n+1})) / 15``, one more right-hand side
   per step (``F_{n+1}``, reused as the next step's first stage when no
   ``post_step`` changes the state).
@@ -41,14 +42,14 @@ Multirate (``multirate=(anchor_rhs, stage_rhs)``): the right-hand side has a
 slow part that is costly and smooth (capsort's: the FE wall correction) and a
 fast, stiff one (the membrane's own single layer).  ``anchor_rhs(t, y) -> (f,
 anchor)`` evaluates both and returns what it solved of the slow part;
-``stage_rhs(t, y, anchor) -> f`` evaluates the fast part afresh and holds the
-slow one at ``anchor``.  A step's first right-hand side (at its accepted start
-state) and, where a scheme has one, its last (at the new state: FSAL, RKC2's
-error estimate) are anchors; the stages between hold the first's.  The slow
-part is then solved once per accepted step instead of at every stage, at the
-cost of an ``O(h)`` error in it over the step, which the error estimate sees
-through the last right-hand side.  Stability is the fast part's: the held
-part is a constant forcing within the step.
+``stage_rhs(t, y, anchors) -> f`` evaluates the fast part afresh and holds the
+slow one from ``anchors``, ``((t_n, anchor_n), (t_{n-1}, anchor_{n-1}))``
+newest first: the step's start and the previous step's (capsort's extrapolates
+linearly between them, so the scheme stays second order).  A step's first
+right-hand side and, where a scheme has one, its last (FSAL, RKC2's error
+estimate) are anchors; the stages between hold.  Stability is the fast part's:
+the held part is a forcing given in advance within the step.  The schemes
+themselves are in :mod:`capsort.schemes`.
 """
 
 from __future__ import annotations
@@ -60,8 +61,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["NumericalTrouble", "StepInfo", "IntegrationResult", "Stepper", "integrate",
-           "power_spectral_radius"]
+from .schemes import bs23_step, rk4_step, rkc_stages, rkc_step, ssprk3_step
+
+__all__ = ["NumericalTrouble", "StepInfo", "IntegrationResult", "Stepper", "integrate"]
 
 log = logging.getLogger(__name__)
 
@@ -110,140 +112,6 @@ class IntegrationResult:
     dt_history: list[float] = field(default_factory=list)
 
 
-# Butcher tableaux -----------------------------------------------------------
-_RK4 = (
-    [[], [0.5], [0.0, 0.5], [0.0, 0.0, 1.0]],
-    [1 / 6, 1 / 3, 1 / 3, 1 / 6],
-    [0.0, 0.5, 0.5, 1.0],
-)
-
-
-def _rk4_step(rhs, t, y, dt, k1=None):
-    A, b, c = _RK4
-    ks = [rhs(t, y) if k1 is None else k1]
-    for i in range(1, 4):
-        yi = y + dt * sum(a * k for a, k in zip(A[i], ks, strict=False) if a)
-        ks.append(rhs(t + c[i] * dt, yi))
-    return y + dt * sum(bi * k for bi, k in zip(b, ks, strict=True)), 4
-
-
-def _ssprk3_step(rhs, t, y, dt, k1=None):
-    k = rhs(t, y) if k1 is None else k1
-    y1 = y + dt * k
-    y2 = 0.75 * y + 0.25 * (y1 + dt * rhs(t + dt, y1))
-    return y / 3.0 + 2.0 / 3.0 * (y2 + dt * rhs(t + 0.5 * dt, y2)), 3
-
-
-def _bs23_step(rhs, last_rhs, t, y, dt, k1):
-    """One Bogacki–Shampine step: ``(y3, error vector, k4, anchor)``.
-
-    ``k4`` is the right-hand side at the new point, from ``last_rhs -> (k4, anchor)``
-    (FSAL: the next step's first).
-    """
-    k2 = rhs(t + 0.5 * dt, y + 0.5 * dt * k1)
-    k3 = rhs(t + 0.75 * dt, y + 0.75 * dt * k2)
-    y3 = y + dt * (2 / 9 * k1 + 1 / 3 * k2 + 4 / 9 * k3)
-    k4, anchor = last_rhs(t + dt, y3)
-    err = dt * (-5 / 72 * k1 + 1 / 12 * k2 + 1 / 9 * k3 - 1 / 8 * k4)
-    return y3, err, k4, anchor
-
-
-def _rkc_coefficients(s: int, eps: float = 2.0 / 13.0):
-    """Damped second-order Runge–Kutta–Chebyshev coefficients (Verwer et al. 2004).
-
-    Returns ``(mu, nu, mu_t, gamma_t, c)`` per stage ``j = 1..s`` (index 0 unused)
-    and the real stability bound ``beta ~ 0.65 s^2``.
-    """
-    w0 = 1.0 + eps / s**2
-    T = np.zeros(s + 1)
-    dT = np.zeros(s + 1)
-    d2T = np.zeros(s + 1)
-    T[0], T[1], dT[1] = 1.0, w0, 1.0
-    for j in range(2, s + 1):
-        T[j] = 2 * w0 * T[j - 1] - T[j - 2]
-        dT[j] = 2 * T[j - 1] + 2 * w0 * dT[j - 1] - dT[j - 2]
-        d2T[j] = 4 * dT[j - 1] + 2 * w0 * d2T[j - 1] - d2T[j - 2]
-    w1 = dT[s] / d2T[s]
-    b = np.zeros(s + 1)
-    b[2:] = d2T[2:] / dT[2:] ** 2
-    b[0] = b[1] = b[2]
-    a = 1.0 - b * T
-    mu = np.zeros(s + 1)
-    nu = np.zeros(s + 1)
-    mu_t = np.zeros(s + 1)
-    gam_t = np.zeros(s + 1)
-    c = np.zeros(s + 1)
-    mu_t[1] = b[1] * w1
-    for j in range(2, s + 1):
-        mu[j] = 2 * b[j] * w0 / b[j - 1]
-        nu[j] = -b[j] / b[j - 2]
-        mu_t[j] = 2 * b[j] * w1 / b[j - 1]
-        gam_t[j] = -a[j - 1] * mu_t[j]
-    c[2:] = w1 * d2T[2:] / dT[2:]
-    c[1] = c[2] / dT[2]
-    c[s] = 1.0
-    beta = (w0 + 1.0) / w1
-    return mu, nu, mu_t, gam_t, c, beta
-
-
-def rkc_stages(h: float, rho: float) -> int:
-    """Stages of damped RKC2 so that ``h * rho`` fits its real stability interval."""
-    return max(2, 1 + int(math.ceil(math.sqrt(1.0 + 1.54 * h * rho))))
-
-
-def _rkc_step(rhs, t, y, h, k1, s):
-    mu, nu, mu_t, gam_t, c, _ = _rkc_coefficients(s)
-    y_prev2 = y
-    y_prev = y + mu_t[1] * h * k1
-    for j in range(2, s + 1):
-        f = rhs(t + c[j - 1] * h, y_prev)
-        y_j = ((1.0 - mu[j] - nu[j]) * y + mu[j] * y_prev + nu[j] * y_prev2
-               + mu_t[j] * h * f + gam_t[j] * h * k1)
-        y_prev2, y_prev = y_prev, y_j
-    return y_prev, s
-
-
-def power_spectral_radius(rhs: Callable[[float, np.ndarray], np.ndarray], t: float,
-                          y: np.ndarray, v: np.ndarray | None = None, iters: int = 12,
-                          rtol: float = 0.02, seed: int = 0) -> tuple[float, np.ndarray]:
-    """Spectral radius of the Jacobian of ``rhs`` at ``(t, y)`` by the nonlinear power method.
-
-    ``J v ~ (rhs(t, y + e v) - rhs(t, y)) / e`` with ``e`` a small multiple of
-    ``|y|`` (Sommeijer, Shampine & Verwer 1997, section 3.4).  Stops when two
-    successive estimates agree to ``rtol`` or after ``iters`` products; the power
-    method approaches the largest ``|lambda|`` from below, so callers add a
-    margin.  Pass the returned vector back as ``v`` to warm-start the next call.
-
-    Returns
-    -------
-    rho : float
-        Estimate of ``max |lambda(J)|`` (units: 1 / time).
-    v : ndarray
-        The last iterate (unit norm).
-    """
-    y = np.asarray(y)  # real, or complex (spherical-harmonic coefficients: a real-linear J)
-    f0 = rhs(t, y)
-    if v is None:
-        rng = np.random.default_rng(seed)
-        v = rng.standard_normal(y.shape)
-        if np.iscomplexobj(y):
-            v = v + 1j * rng.standard_normal(y.shape)
-    v = v / np.linalg.norm(v)
-    eps = 1e-7 * max(1.0, float(np.linalg.norm(y)))
-    rho = 0.0
-    for _ in range(iters):
-        jv = (rhs(t, y + eps * v) - f0) / eps
-        new = float(np.linalg.norm(jv))
-        if new == 0.0 or not np.isfinite(new):
-            break
-        v = jv / new
-        if abs(new - rho) <= rtol * new:
-            rho = new
-            break
-        rho = new
-    return rho, v
-
-
 def _finite(a) -> bool:
     return bool(np.all(np.isfinite(a)))
 
@@ -281,7 +149,9 @@ class Stepper:
         if method == "rkc2" and spectral_radius is None:
             raise ValueError("method 'rkc2' needs spectral_radius(t, y)")
         self.rhs, self.method, self.adaptive = rhs, method, adaptive
-        self.multirate = multirate
+        if multirate is None:  # one rate: every right-hand side solves everything
+            multirate = (lambda tt, yy: (rhs(tt, yy), None), lambda tt, yy, _: rhs(tt, yy))
+        self._anchor_fn, self._stage_fn = multirate
         self.dt_rule, self.dt_max, self.dt_min = dt_rule, dt_max, dt_min
         self.rtol, self.atol, self.max_steps = rtol, atol, max_steps
         self.post_step, self.check, self.spectral_radius = post_step, check, spectral_radius
@@ -300,19 +170,10 @@ class Stepper:
         if check is not None:
             check(self.t, self.y)
 
-    def _rhs(self, tt, yy):
-        self.n_rhs += 1
-        out = self.rhs(tt, yy)
-        if not _finite(out):
-            raise _NonFinite()
-        return out
-
     def _anchor_rhs(self, tt, yy):
         """A right-hand side that solves the slow part too: ``(f, anchor)``."""
-        if self.multirate is None:
-            return self._rhs(tt, yy), None
         self.n_rhs += 1
-        out, anchor = self.multirate[0](tt, yy)
+        out, anchor = self._anchor_fn(tt, yy)
         if not _finite(out):
             raise _NonFinite()
         return out, anchor
@@ -324,13 +185,10 @@ class Stepper:
 
     def _stage_rhs(self, anchors):
         """The right-hand side of a step's inner stages (the slow part held from ``anchors``)."""
-        if self.multirate is None:
-            return self._rhs
-        stage = self.multirate[1]
 
         def rhs(tt, yy):
             self.n_rhs += 1
-            out = stage(tt, yy, anchors)
+            out = self._stage_fn(tt, yy, anchors)
             if not _finite(out):
                 raise _NonFinite()
             return out
@@ -346,8 +204,7 @@ class Stepper:
         if self._k1 is not None:
             return self._k1
         self.n_rhs += 1
-        k, anchor = ((self.rhs(self.t, self.y), None) if self.multirate is None
-                     else self.multirate[0](self.t, self.y))
+        k, anchor = self._anchor_fn(self.t, self.y)
         if _finite(k):
             self._k1 = k
             self._new_anchor(self.t, anchor)
@@ -380,17 +237,17 @@ class Stepper:
                 stage = self._stage_rhs(self._anchors)
                 anchor_last = None
                 if method == "bs23":
-                    y_new, err, k_last, anchor_last = _bs23_step(stage, self._anchor_rhs, t, y,
+                    y_new, err, k_last, anchor_last = bs23_step(stage, self._anchor_rhs, t, y,
                                                                  h, k1)
                 elif method == "rkc2":
                     s = rkc_stages(h, self.spectral_radius(t, y))
-                    y_new, _ = _rkc_step(stage, t, y, h, k1, s)
+                    y_new, _ = rkc_step(stage, t, y, h, k1, s)
                     k_last = None
                     if adaptive:
                         k_last, anchor_last = self._anchor_rhs(t + h, y_new)
                         err = (12.0 * (y - y_new) + 6.0 * h * (k1 + k_last)) / 15.0
                 else:
-                    stepper = _rk4_step if method == "rk4" else _ssprk3_step
+                    stepper = rk4_step if method == "rk4" else ssprk3_step
                     y_new, _ = stepper(stage, t, y, h, k1)
                     k_last = None
                 if adaptive:

@@ -3,7 +3,7 @@
 The stiff part of the right-hand side is the single layer applied to the
 membrane load, ``F(y) = P[SL(f(y))] / Ca`` (``P`` the projection on degree
 ``p``).  Its Jacobian's spectral radius is estimated by the nonlinear power
-method (:func:`capsort.stepping.power_spectral_radius`) on the *free-space*
+method (:func:`capsort.schemes.power_spectral_radius`) on the *free-space*
 single layer: a few milliseconds per product instead of a full GGEM
 evaluation; walls only lower the mobility of the fast, short-wavelength modes
 that set the radius, and bending enters through the load.  Measured: 0.90 p/Ca
@@ -17,9 +17,10 @@ import time
 
 import numpy as np
 
-from .stepping import power_spectral_radius
+from .schemes import power_spectral_radius
 
-__all__ = ["MembraneStiffness", "choose_time_scheme", "BS23_STABILITY", "ACCURATE_STEP"]
+__all__ = ["MembraneStiffness", "choose_time_scheme", "BS23_STABILITY", "ACCURATE_STEP",
+           "RKC2_BELOW"]
 
 log = logging.getLogger("capsort")
 

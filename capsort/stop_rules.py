@@ -184,18 +184,18 @@ class ShapeRunaway(StopRule):
             raise NumericalTrouble(f"area runaway (A/A0 - 1 = {rel:.3g})", t, None)
         ratio = surface.volume() / self.V0
         dv = abs(ratio - 1.0)
+        resolution = self._resolution(surface)
         if not dv <= self.max_volume_drift:
             raise NumericalTrouble(f"volume collapse (V/V0 = {ratio:.3g}, drift beyond "
-                                   f"{self.max_volume_drift:g}){self._resolution(surface)}",
-                                   t, None)
+                                   f"{self.max_volume_drift:g}){resolution}", t, None)
         self.area_change = max(self.area_change, rel)
         self.volume_drift = max(self.volume_drift, dv)
         if dv > self.warn_volume and not self._warned:
             self._warned = True
             log.warning("volume drift %.2e at t = %.3g exceeds %.0e", dv, t, self.warn_volume)
-        if self._resolution(surface) and not self._warned_spacing:
+        if resolution and not self._warned_spacing:
             self._warned_spacing = True
-            log.warning("membrane under-resolved at t = %.3g%s", t, self._resolution(surface))
+            log.warning("membrane under-resolved at t = %.3g%s", t, resolution)
 
     def _resolution(self, surface) -> str:
         """``": its nodes are … apart …; raise numerics.degree"`` when under-resolved, else ``""``.

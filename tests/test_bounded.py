@@ -402,7 +402,7 @@ def test_degree_raised_mid_run_goes_on_on_the_same_surface(tmp_path):
                                   numerics__degree=12, numerics__max_degree=12))
     assert raised.summary["degree"] == 12
     assert [q for _, q in raised.summary["degree_changes"]] == [12]
-    assert "degree_changes" not in fixed.summary or not fixed.summary["degree_changes"]
+    assert "degree_changes" not in fixed.summary  # max_degree = degree: no adaptation
     v, v_ref = axial_speed(raised, 0.2), axial_speed(fixed, 0.2)
     assert abs(v / v_ref - 1) < 1e-5, (v, v_ref)
     # the area change (1.0e-3 here) to the time-stepping error: the step controller

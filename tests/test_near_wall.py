@@ -507,7 +507,7 @@ def test_child_nodes_partition_the_finer_grid_by_nearest_parent(p):
 
 def test_held_long_range_equals_the_solved_one_at_its_anchor_and_is_solved_by_walls(wall_box):
     """Multirate stages (``SurfaceGGEM.velocity(..., frozen=…)``): holding a call's own
-    long range reproduces that call bit for bit (the stage and the anchor differ only
+    long range reproduces that call to round-off (the stage and the anchor differ only
     in what they hold, not in how they sum); far from the walls the hold is used (no FE
     solve), while a capsule whose near-wall levels are on (0.03 above the floor) is
     solved afresh, since its wall data change on the time it takes to cross the gap."""
@@ -527,6 +527,8 @@ def test_held_long_range_equals_the_solved_one_at_its_anchor_and_is_solved_by_wa
         fresh = flow.velocity(surf, traction)
         calls, stages = flow.calls, flow.stage_calls
         held = flow.velocity(surf, traction, frozen=fresh.long_range)
-        assert np.array_equal(held.u, fresh.u)
+        # to round-off: near the wall the held call solves again, and threaded PARDISO
+        # repeats a solve only to ~1e-16 relative here
+        assert np.abs(held.u - fresh.u).max() <= 1e-12 * np.abs(fresh.u).max()
         assert (flow.stage_calls - stages, flow.calls - calls) == ((1, 0) if held_used
                                                                    else (0, 1))

@@ -9,7 +9,8 @@ and the failure hooks (non-finite states, checks, callbacks).
 import numpy as np
 import pytest
 
-from capsort.stepping import NumericalTrouble, Stepper, integrate, power_spectral_radius
+from capsort.schemes import power_spectral_radius
+from capsort.stepping import NumericalTrouble, Stepper, integrate
 
 
 @pytest.mark.parametrize("method,order", [("rk3", 3), ("rk4", 4)])

@@ -212,8 +212,8 @@ class Numerics(_Section):
     # wall are served by a grid coarser than their height
     contact_max_degree: Annotated[int, Field(ge=8, le=8192)] = 256
     # meshed scenes: solve the FE wall correction once per time step and hold it
-    # across the step's inner stages (the membrane's single layer and the wall
-    # images stay fresh in every stage)
+    # across the step's inner stages, except where the capsule is within reach of a
+    # wall (the single layer and the wall images stay fresh in every stage)
     multirate: bool = False
     nthreads: Annotated[int, Field(ge=1, le=64)] = 1
 

@@ -309,8 +309,10 @@ class SurfaceGGEM:
     def _parts(self, surf, traction, frozen):
         X = surf.points()
         near = fine = None
-        if frozen is not None:  # the short range alone: what the images at the nodes need
+        if frozen is not None and self.solver.images is not None:
+            # the short range alone: what the images at the nodes need
             near, fine = self._near_sources(surf, traction)
+        if frozen is not None:
             if fine is not None:
                 # The near-wall levels are on: the wall data change on the time the
                 # capsule takes to cross the gap, and the stage is dear anyway.
@@ -319,9 +321,9 @@ class SurfaceGGEM:
                 self.stage_calls += 1
         if frozen is None:
             near, smooth, fine, sol = self._solve(surf, traction, near, fine)
-            dofs = sol.u if self.background is None else sol.u + self.background
-            frozen = LongRange(dofs, [(smooth.points, self.solver.split_forces(smooth)[0],
-                                       self.solver.alpha)])
+            frozen = LongRange(self._fe_dofs(sol),
+                               [(smooth.points, self.solver.split_forces(smooth)[0],
+                                 self.solver.alpha)])
         t0 = time.perf_counter()
         u_img = np.zeros_like(X) if near is None or near.planes is None else \
             self._images_at_nodes(near, fine, X)
@@ -339,13 +341,11 @@ class SurfaceGGEM:
         return {"u_fe": u_fe, "u_sl": u_sl, "-u_gf": -u_gf, "u_img": u_img}, inside, frozen
 
     def _near_sources(self, surf, traction):
-        """The 2p sources and the near-wall levels, for the images only (None without images)."""
-        if self.solver.images is None:
-            return None, None
+        """The 2p sources (with their image planes) and the near-wall levels (None if unneeded)."""
         t1 = time.perf_counter()
         near = self.sources(surf, traction, self.source_degree)
         t2 = time.perf_counter()
-        fine = self.contact_sources(surf, traction, near)
+        fine = None if near.planes is None else self.contact_sources(surf, traction, near)
         t3 = time.perf_counter()
         self.timings["global_free"] += t2 - t1
         self.timings["near_wall"] += t3 - t2
@@ -365,10 +365,13 @@ class SurfaceGGEM:
         u_fe, _ = self._fe_at(sol, points)
         return u_fe + self.solver.short_range(near if fine is None else fine, points)
 
+    def _fe_dofs(self, sol) -> np.ndarray:
+        """The FE field's DOFs, the background flow included."""
+        return sol.u if self.background is None else sol.u + self.background
+
     def _fe_at(self, sol, points):
         """The FE field (the background included) at ``points`` and which lie in the mesh."""
-        dofs = sol.u if self.background is None else sol.u + self.background
-        return self.solver.op.evaluate(dofs, points)
+        return self.solver.op.evaluate(self._fe_dofs(sol), points)
 
 
     def _solve(self, surf, traction, near=None, fine=None):
@@ -385,26 +388,22 @@ class SurfaceGGEM:
             solver.set_alpha(*self.local_alpha(surf.centroid()))
         a = self.alpha_range
         a[0], a[1] = min(a[0], solver.alpha), max(a[1], solver.alpha)
+        if near is None:
+            near, fine = self._near_sources(surf, traction)
         t1 = time.perf_counter()
-        found = near is not None
-        if not found:
-            near = self.sources(surf, traction, self.source_degree)
         smooth = (near if self.smooth_degree == self.source_degree
                   else self.sources(surf, traction, self.smooth_degree))
         t2 = time.perf_counter()
-        if not found and near.planes is not None:
-            fine = self.contact_sources(surf, traction, near)
-        t3 = time.perf_counter()
         dirichlet = solver.wall_data(near, coarse=smooth,
                                      near=self.near_wall_spacings * np.pi / self.smooth_degree,
                                      fine=fine, blend=self.blend)
-        t4 = time.perf_counter()
+        t3 = time.perf_counter()
         load = solver.body_force(smooth)
-        t5 = time.perf_counter()
+        t4 = time.perf_counter()
         sol = solver.solve(load, dirichlet)
-        t6 = time.perf_counter()
-        for name, dt in zip(("global_free", "near_wall", "wall_data", "assembly", "solve"),
-                            (t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5), strict=True):
+        t5 = time.perf_counter()
+        for name, dt in zip(("global_free", "wall_data", "assembly", "solve"),
+                            (t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
             t[name] += dt
         return near, smooth, fine, sol
 
