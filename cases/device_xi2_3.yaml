@@ -9,7 +9,7 @@ scene:
   inlet_length: 12.0
   obstacle: {shape: semicircle, radius: 2.0, stretch: 0.6666666666666666}
   diffuser: {angle_deg: 45.0, length: 12.0}
-  mesh: {h_max: 0.8, h_min: 0.25, refine_halfwidth: 2.5}
+  mesh: {refine_halfwidth: 2.5}  # element sizes from numerics.preset
 capsule:
   Ca: 0.05
   Cb: 0.01
@@ -17,5 +17,5 @@ capsule:
   shape: sphere
   h_ini: 0.015
 numerics:
-  degree: 16
+  preset: standard  # degree 16, mesh 1.6/0.5 (README "Accuracy presets")
   t_end: 60.0

@@ -5,7 +5,7 @@ scene:
   duct_width: 8.0
   duct_height: 4.0
   duct_length: 16.0
-  mesh: {h_max: 0.6, h_min: 0.3}
+  mesh: {h_max: 0.6, h_min: 0.3}  # finer than numerics.preset's 1.6/0.5: a validation case
 capsule:
   Ca: 0.05
   Cb: 0.01

@@ -9,7 +9,7 @@ capsule:
   law: neo_hookean
   shape: sphere
 numerics:
-  degree: 12
+  preset: standard  # degree 10 (README "Accuracy presets")
   t_end: 12.0
 output:
   snapshot_every: 1.0

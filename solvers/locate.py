@@ -2,11 +2,14 @@
 
 scikit-fem's ``Mesh.element_finder`` falls back to a search over all elements for
 every point once one point misses, which is quadratic for a cloud that straddles
-the boundary.  :class:`PointLocator` instead tests the ``k`` tetrahedra with the
-nearest centroids (vectorised), then, only for the few points that missed, every
-tetrahedron whose centroid lies within the largest centroid-to-vertex distance of
-the mesh (a complete search: a tetrahedron containing ``x`` has its centroid that
-close to ``x``).  Work is linear in the number of points.  P2 fields are evaluated at
+the boundary.  :class:`PointLocator` instead tests the ``k`` tetrahedra with the nearest
+centroids (vectorised), then the ``4k`` nearest for the points that missed (on
+graded meshes a point by the fine elements often does: 12 of a capsule's 578 nodes
+by the obstacle, all found by the second pass, which cut the location from 58 to
+8 ms), then, only for the few points still missing, every tetrahedron whose
+centroid lies within the largest centroid-to-vertex distance of the mesh (a
+complete search: a tetrahedron containing ``x`` has its centroid that close to
+``x``).  Work is linear in the number of points.  P2 fields are evaluated at
 the located points by :mod:`capsort.solvers.stokes.evaluate`.
 
 Conventions
@@ -82,18 +85,29 @@ class PointLocator:
         bary = np.full((n, 4), np.nan)
         if n == 0:
             return cells, bary, np.zeros(0, dtype=bool)
-        _, cand = self._tree.query(x, k=self.k)
-        cand = cand.reshape(n, -1)
-        lam = self.barycentric(x[:, None, :], cand)  # (n, k, 4)
-        score = lam.min(axis=2)
-        best = score.argmax(axis=1)
-        ok = score[np.arange(n), best] >= -self.tol
-        cells[ok] = cand[ok, best[ok]]
-        bary[ok] = lam[ok, best[ok]]
-        miss = np.flatnonzero(~ok)
+        miss = np.arange(n)
+        # k nearest centroids, then 4k for the misses (graded meshes: a point near the
+        # obstacle's fine elements is often missed by the first k), then all in reach
+        for k in (self.k, min(4 * self.k, len(self.tets))):
+            self._nearest(x, miss, k, cells, bary)
+            miss = np.flatnonzero(cells < 0)
+            if not miss.size:
+                break
         if miss.size:
             self._fallback(x, miss, cells, bary)
         return cells, bary, cells >= 0
+
+    def _nearest(self, x, pts, k, cells, bary):
+        """Test the ``k`` tets of nearest centroid for the points ``pts``; fill the found."""
+        _, cand = self._tree.query(x[pts], k=k)
+        cand = cand.reshape(pts.size, -1)
+        lam = self.barycentric(x[pts][:, None, :], cand)  # (m, k, 4)
+        score = lam.min(axis=2)
+        best = score.argmax(axis=1)
+        rows = np.arange(pts.size)
+        ok = score[rows, best] >= -self.tol
+        cells[pts[ok]] = cand[ok, best[ok]]
+        bary[pts[ok]] = lam[ok, best[ok]]
 
     def _fallback(self, x, miss, cells, bary):
         """Complete search for the missed points, vectorised over (point, candidate) pairs.

@@ -167,9 +167,11 @@ def test_device_mesh_refines_the_obstacle_only_where_h_min_is_coarser():
 
     assert local("scene.mesh.h_min=0.5", "scene.mesh.h_max=1.6") == {"h_edge": 0.08,
                                                                      "h_obstacle": 0.35}
-    assert local() == {"h_edge": 0.08}  # the shipped 0.25: no band
+    assert local() == {"h_edge": 0.08, "h_obstacle": 0.35}  # the presets' 1.6/0.5
+    assert local("scene.mesh.h_min=0.25") == {"h_edge": 0.08}  # no band
     assert local("scene.mesh.h_min=0.06") == {}
     assert local("scene.mesh.h_min=0.5", "scene.mesh.h_max=1.6", "scene.mesh.h_edge=null",
                  "scene.mesh.h_obstacle=0.3") == {"h_obstacle": 0.3}
     with pytest.raises(CaseError, match=r"scene\.mesh\.h_obstacle"):
-        load_case({"scene": {"kind": "device"}}, ["scene.mesh.h_obstacle=0.25"])
+        load_case({"scene": {"kind": "device"}},
+                  ["scene.mesh.h_min=0.25", "scene.mesh.h_obstacle=0.25"])

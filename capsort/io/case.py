@@ -80,8 +80,8 @@ class Diffuser(_Section):
 class MeshSize(_Section):
     """Element sizes of the device mesh (units of ``a``)."""
 
-    h_max: Positive = 0.8
-    h_min: Positive = 0.25
+    h_max: Positive = 1.6  # both from numerics.preset when unset (capsort.presets)
+    h_min: Positive = 0.5
     refine_halfwidth: Positive = 2.5  # half-width of the refined corridor around y = 0
     # device only: element size at the obstacle's rear corners, graded to h_min (null: h_min;
     # auto: 0.08 where h_min is coarser: geometry.device_refinement.auto_local_sizes)
@@ -166,6 +166,10 @@ class Capsule(_Section):
 
 
 class Numerics(_Section):
+    # the resolution keys a case leaves unset (degree; the device's and duct's mesh sizes)
+    # come from the preset (capsort.presets); the defaults below are the standard
+    # preset's for a stiff capsule in the device, for sections built on their own
+    preset: Literal["draft", "standard", "fine"] = "standard"
     degree: Annotated[int, Field(ge=4, le=64)] = 16
     # meshed scenes: raise the degree by 4 (up to this) whenever the membrane's nodes
     # are stretched farther apart than 0.9 a; null (or at most degree): fixed
@@ -261,6 +265,13 @@ class Case(_Section):
     capsule: Capsule = Capsule()
     numerics: Numerics = Numerics()
     output: Output = Output()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, data: Any) -> Any:
+        from capsort.presets import apply_preset  # the presets read this schema's defaults
+
+        return apply_preset(data)
 
     @model_validator(mode="after")
     def _start_inside(self) -> Case:

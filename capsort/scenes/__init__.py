@@ -8,6 +8,8 @@ and user meshes); :mod:`.meshes` builds and caches meshes and operators.
 
 from __future__ import annotations
 
+from ..presets import expected_error
+
 __all__ = ["setup"]
 
 
@@ -18,4 +20,6 @@ def setup(case, out=None, progress: str = "auto"):
         from .shear import setup as scene_setup
     else:
         from .bounded import setup as scene_setup
-    return scene_setup(case, out, progress)
+    sim = scene_setup(case, out, progress)
+    sim.extra_summary.update(expected_error(case))
+    return sim

@@ -1,0 +1,83 @@
+"""Accuracy presets (``numerics.preset``): what they fill in, and that explicit keys win.
+
+These check the schema's bookkeeping, not physics: the presets' errors are measured
+by ``benchmarks/bench_trajectory.py`` (``benchmarks/results/presets.md``).
+"""
+
+import pytest
+
+import capsort
+from capsort.io.case import CaseError
+from capsort.presets import DEGREE, DEGREE_FOR_CA, MESH, STEP_TOL, expected_error
+from capsort.study.sweep import load_sweep
+
+
+def _resolution(data, sets=()):
+    case = capsort.load_case(data, list(sets))
+    return case.numerics.preset, case.numerics.degree, (case.scene.mesh.h_max,
+                                                        case.scene.mesh.h_min)
+
+
+@pytest.mark.parametrize("preset", ["draft", "standard", "fine"])
+def test_preset_fills_the_resolution_per_scene(preset):
+    """A stiff capsule in the device and the duct gets the preset's degree, step
+    tolerance and mesh; in shear the shear degree and the scene's relative tolerance
+    (no mesh is built there)."""
+    meshed, shear = DEGREE[preset]
+    for kind in ("device", "duct"):
+        data = {"scene": {"kind": kind}, "numerics": {"preset": preset}}
+        assert _resolution(data) == (preset, meshed, MESH)
+        assert capsort.load_case(data).numerics.step_tol == STEP_TOL[preset]
+    data = {"scene": {"kind": "shear"}, "numerics": {"preset": preset}}
+    assert _resolution(data)[:2] == (preset, shear)
+    assert capsort.load_case(data).numerics.step_tol is None
+
+
+def test_standard_is_the_default_and_soft_capsules_get_the_degree_they_need():
+    """No preset named: standard.  In the device a soft capsule's degree is raised to
+    the one it gets round the obstacle with; not in a duct or a device without one."""
+    assert _resolution({})[:2] == ("standard", DEGREE["standard"][0])
+    for Ca in (0.05, 0.15, 0.2, 0.3):
+        need = next(p for ca_max, p in DEGREE_FOR_CA if Ca <= ca_max)
+        degree = _resolution({"capsule": {"Ca": Ca}, "numerics": {"preset": "draft"}})[1]
+        assert degree == max(DEGREE["draft"][0], need)
+        duct = {"scene": {"kind": "duct"}, "capsule": {"Ca": Ca}, "numerics": {"preset": "draft"}}
+        assert _resolution(duct)[1] == DEGREE["draft"][0]
+        bare = {"scene": {"obstacle": {"shape": "none"}}, "capsule": {"Ca": Ca},
+                "numerics": {"preset": "draft"}}
+        assert _resolution(bare)[1] == DEGREE["draft"][0]
+    assert _resolution({"capsule": {"Ca": 0.3}}, ["numerics.preset=fine"])[1] == 18
+
+
+def test_explicit_keys_override_the_preset_and_the_summary_says_so():
+    """A key in the file or a ``--set`` wins; the summary then reports no expected
+    error and names the keys that differ from the preset's."""
+    case = capsort.load_case({"numerics": {"degree": 8}}, ["scene.mesh.h_min=0.4"])
+    assert (case.numerics.degree, case.scene.mesh.h_min, case.scene.mesh.h_max) == (8, 0.4, 1.6)
+    info = expected_error(case)
+    assert info["expected_error"] is None
+    assert info["resolution_overridden"] == ["numerics.degree", "scene.mesh.h_min"]
+    plain = expected_error(capsort.load_case({"numerics": {"preset": "draft"}}))
+    assert plain["preset"] == "draft" and plain["resolution_overridden"] == []
+
+
+def test_a_validated_case_keeps_its_resolution_when_read_again():
+    """``case.yaml`` of a run (what resume reads) and a sweep point hold every key, so a
+    preset is applied once: re-reading a soft capsule's case keeps its degree."""
+    case = capsort.load_case({"capsule": {"Ca": 0.3}, "numerics": {"preset": "draft"}})
+    again = capsort.load_case(case.model_dump(mode="json"))
+    assert again == case and again.numerics.degree == 16
+
+
+def test_sweep_points_get_their_own_capillary_numbers_degree():
+    """A sweep over Ca applies the preset per point (each point's case is built from
+    the base dict with its values set, then validated)."""
+    sweep = load_sweep({"base": {"numerics": {"preset": "draft"}},
+                        "vary": {"capsule.Ca": [0.05, 0.2, 0.3]}})
+    degrees = [p.case_data["numerics"]["degree"] for p in sweep.points]
+    assert degrees == [10, 12, 16]
+
+
+def test_an_unknown_preset_is_a_one_line_error_naming_the_key():
+    with pytest.raises(CaseError, match=r"numerics\.preset: .*'draft', 'standard' or 'fine'"):
+        capsort.load_case({"numerics": {"preset": "rough"}})
