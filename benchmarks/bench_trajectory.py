@@ -130,7 +130,7 @@ def device_tables(runs: Path, do_run: bool) -> tuple[list[str], dict]:
                         if r and r["status"] == "outlet")
         out += [f"### {name} capsule (Ca = {Ca:g}, h_ini = 0.015)", "",
                 f"Degree limit of outlet_dy (mesh {MESH[0]:g}/{MESH[1]:g}, step_tol "
-                f"{STEP_TOL[REFERENCE_PRESET]:g}; degree {seq}): {ref:.4f} ± {bound:.4f} "
+                f"{STEP_TOL[REFERENCE_PRESET]:g}; degree {seq}): {ref:.4f} ± {bound:.1g} "
                 f"({how}).", "",
                 "| preset | degree | step_tol | outlet_dy | error vs degree limit | bound "
                 "| wall s | steps | RHS | scheme |", "|---|---|---|---|---|---|---|---|---|---|"]

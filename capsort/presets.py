@@ -6,10 +6,10 @@ fills in the resolution keys a case leaves unset; a key the case (or a
 
 - ``numerics.degree``: the spherical-harmonic degree dominates the error of a
   device run (mesh 1.6/0.5, released at 0.015: the stiff capsule's outlet_dy
-  is −3.6 % off the degree limit at degree 10, −1.1 % at 14, −0.19 % at 16, the
-  Ca 0.2 capsule's −2.7 % at 12, −1.1 % at 14, +0.01 % at 16; the mesh
-  1.6/0.5 → 1.2/0.35 moves it −0.23 % and the step tolerance 2e-4 → 1e-4
-  −0.15 % at degree 10; ``benchmarks/results/presets.md``).
+  is −3.6 % off the degree limit at degree 10, −1.1 % at 14, −0.17 % at 16, the
+  Ca 0.2 capsule's −0.9 % at 14, −0.01 % at 16; the mesh 1.6/0.5 → 1.2/0.35
+  moves it −0.13 % and the step tolerance 2e-4 → 1e-4 −0.15 % at degree 10;
+  ``benchmarks/results/presets.md``).
 - in a device (or a user mesh) the degree is raised to what a soft capsule
   needs to get round the obstacle at all (:data:`DEGREE_FOR_CA`): at degree 10
   a Ca 0.2 capsule released at 0.015 crawls at the sharp rear edge and passes
@@ -18,8 +18,8 @@ fills in the resolution keys a case leaves unset; a key the case (or a
   preset, since the mesh's error is a fifth of the degree's at the coarsest
   preset and a finer mesh costs 2–3× per right-hand side.
 - ``numerics.step_tol`` (meshed scenes): 1e-3, 2e-4 (the scenes' default), 1e-4.
-  Measured at degree 10 on the stiff capsule: outlet_dy 2.296, 2.279, 2.275 at
-  1e-3, 2e-4, 1e-4; 1e-3 takes 1.4× fewer right-hand sides, and its +0.75 %
+  Measured at degree 10 on the stiff capsule: outlet_dy 2.292, 2.279, 2.275 at
+  1e-3, 2e-4, 1e-4; 1e-3 takes 1.4× fewer right-hand sides, and its +0.6 %
   is small beside draft's degree error.
 
 The errors each preset is known to have are :data:`EXPECTED_ERROR`, measured
@@ -57,14 +57,16 @@ MESH = (1.6, 0.5)
 #: coefficients, units ``a``); shear keeps its relative default.
 STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 
-#: Measured relative error of each preset's headline number against the
-#: converged reference, by scene kind.  Device: the largest |error| of
-#: outlet_dy over the stiff (Ca 0.05) and the floppy (Ca 0.2) capsule released at
-#: 0.015, against the degree-converged outlet_dy on mesh 1.6/0.5; shear: of the
-#: steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16.  ``None``: not
-#: measured for that scene.
+#: Measured bound on the relative error of each preset's headline number, by scene
+#: kind (``benchmarks/results/presets.md``, 2026-12-24).  Device: the larger over the
+#: stiff (Ca 0.05) and the floppy (Ca 0.2) capsule released at 0.015 of |outlet_dy
+#: error| against the degree limit on mesh 1.6/0.5 at step_tol 2e-4, plus in size the
+#: limit's own uncertainty and the shifts a finer mesh (1.2/0.35) and a halved step
+#: make (−0.13 %, −0.15 %); the errors themselves are −3.0 / −1.8 % (draft),
+#: −0.17 / −0.01 % (standard), −0.13 / −0.06 % (fine).  Shear: the largest |error| of
+#: the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16.
 EXPECTED_ERROR = {
-    "device": {"draft": None, "standard": None, "fine": None},
+    "device": {"draft": 0.035, "standard": 0.006, "fine": 0.0055},
     "shear": {"draft": None, "standard": None, "fine": None},
 }
 

@@ -8,7 +8,7 @@ import pytest
 
 import capsort
 from capsort.io.case import CaseError
-from capsort.presets import DEGREE, DEGREE_FOR_CA, MESH, STEP_TOL, expected_error
+from capsort.presets import DEGREE, DEGREE_FOR_CA, EXPECTED_ERROR, MESH, STEP_TOL, expected_error
 from capsort.study.sweep import load_sweep
 
 
@@ -59,6 +59,11 @@ def test_explicit_keys_override_the_preset_and_the_summary_says_so():
     assert info["resolution_overridden"] == ["numerics.degree", "scene.mesh.h_min"]
     plain = expected_error(capsort.load_case({"numerics": {"preset": "draft"}}))
     assert plain["preset"] == "draft" and plain["resolution_overridden"] == []
+    # the measured bound is reported, and it orders the presets as their resolution does
+    bounds = [expected_error(capsort.load_case({"numerics": {"preset": name}}))["expected_error"]
+              for name in ("draft", "standard", "fine")]
+    assert bounds == [EXPECTED_ERROR["device"][n] for n in ("draft", "standard", "fine")]
+    assert bounds[0] > bounds[1] >= bounds[2] > 0
 
 
 def test_a_validated_case_keeps_its_resolution_when_read_again():
