@@ -39,8 +39,8 @@ __all__ = ["PRESETS", "DEGREE", "DEGREE_FOR_CA", "MESH", "STEP_TOL", "EXPECTED_E
 PRESETS = ("draft", "standard", "fine")
 
 #: Spherical-harmonic degree of each preset: (meshed scenes, shear).  In shear the
-#: steady Taylor D (Ca 0.0375–0.6) is within 0.035 % of degree 16's at degree 8 and
-#: 0.012 % at 10 (``benchmarks/results/presets.md``).
+#: steady Taylor D (Ca 0.0375–0.6) is within 0.035 % of degree 16's at degree 8,
+#: 0.011 % at 10 and 0.007 % at 12 (``benchmarks/results/presets.md``).
 DEGREE = {"draft": (10, 8), "standard": (16, 10), "fine": (18, 12)}
 
 #: The lowest degree with which a capsule of capillary number up to ``Ca`` gets
@@ -67,7 +67,7 @@ STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 #: the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16.
 EXPECTED_ERROR = {
     "device": {"draft": 0.035, "standard": 0.006, "fine": 0.0055},
-    "shear": {"draft": None, "standard": None, "fine": None},
+    "shear": {"draft": 0.00035, "standard": 0.00011, "fine": 0.00007},
 }
 
 _WRAPS = ("device", "mesh")  # scenes where a soft capsule may wrap a sharp wall
