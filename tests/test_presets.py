@@ -8,7 +8,15 @@ import pytest
 
 import capsort
 from capsort.io.case import CaseError
-from capsort.presets import DEGREE, DEGREE_FOR_CA, EXPECTED_ERROR, MESH, STEP_TOL, expected_error
+from capsort.presets import (
+    DEGREE,
+    DEGREE_FOR_CA,
+    EXPECTED_ERROR,
+    MESH,
+    STEP_TOL,
+    apply_preset,
+    expected_error,
+)
 from capsort.study.sweep import load_sweep
 
 
@@ -27,6 +35,8 @@ def test_preset_fills_the_resolution_per_scene(preset):
     for kind in ("device", "duct"):
         data = {"scene": {"kind": kind}, "numerics": {"preset": preset}}
         assert _resolution(data) == (preset, meshed, MESH)
+        # filled by the preset, not the schema's default (which is the same mesh)
+        assert apply_preset(data)["scene"]["mesh"] == {"h_max": MESH[0], "h_min": MESH[1]}
         assert capsort.load_case(data).numerics.step_tol == STEP_TOL[preset]
     data = {"scene": {"kind": "shear"}, "numerics": {"preset": preset}}
     assert _resolution(data)[:2] == (preset, shear)

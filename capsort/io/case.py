@@ -21,6 +21,8 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from capsort.presets import DEGREE, MESH, apply_preset
+
 CAPSULE_RADIUS = 1.0  # lengths are in units of the capsule's equilibrium radius
 
 
@@ -80,8 +82,8 @@ class Diffuser(_Section):
 class MeshSize(_Section):
     """Element sizes of the device mesh (units of ``a``)."""
 
-    h_max: Positive = 1.6  # both from numerics.preset when unset (capsort.presets)
-    h_min: Positive = 0.5
+    h_max: Positive = MESH[0]  # both from numerics.preset when unset (capsort.presets)
+    h_min: Positive = MESH[1]
     refine_halfwidth: Positive = 2.5  # half-width of the refined corridor around y = 0
     # device only: element size at the obstacle's rear corners, graded to h_min (null: h_min;
     # auto: 0.08 where h_min is coarser: geometry.device_refinement.auto_local_sizes)
@@ -170,7 +172,7 @@ class Numerics(_Section):
     # come from the preset (capsort.presets); the defaults below are the standard
     # preset's for a stiff capsule in the device, for sections built on their own
     preset: Literal["draft", "standard", "fine"] = "standard"
-    degree: Annotated[int, Field(ge=4, le=64)] = 16
+    degree: Annotated[int, Field(ge=4, le=64)] = DEGREE["standard"][0]
     # meshed scenes: raise the degree by 4 (up to this) whenever the membrane's nodes
     # are stretched farther apart than 0.9 a; null (or at most degree): fixed
     max_degree: Annotated[int, Field(ge=4, le=64)] | None = None
@@ -269,8 +271,6 @@ class Case(_Section):
     @model_validator(mode="before")
     @classmethod
     def _preset(cls, data: Any) -> Any:
-        from capsort.presets import apply_preset  # the presets read this schema's defaults
-
         return apply_preset(data)
 
     @model_validator(mode="after")

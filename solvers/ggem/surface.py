@@ -309,10 +309,10 @@ class SurfaceGGEM:
     def _parts(self, surf, traction, frozen):
         X = surf.points()
         near = fine = None
-        if frozen is not None and self.solver.images is not None:
-            # the short range alone: what the images at the nodes need
-            near, fine = self._near_sources(surf, traction)
         if frozen is not None:
+            if self.solver.images is not None:
+                # the short range alone: what the images at the nodes need
+                near, fine = self._near_sources(surf, traction)
             if fine is not None:
                 # The near-wall levels are on: the wall data change on the time the
                 # capsule takes to cross the gap, and the stage is dear anyway.
