@@ -108,3 +108,25 @@ def test_sweep_figures_leave_failed_points_out(tmp_path):
     written = plot_run(tmp_path)
     assert [w.name for w in written] == ["outlet_dy.png", "area_tension.png", "trajectories.png"]
     assert all(w.stat().st_size > 10_000 for w in written)
+
+
+def test_separability_plot_draws_the_map_and_marks_missing_points(tmp_path):
+    """The map's swept points are marked (finished black, missing red) and the ratio curve
+    is the analysis function's, at 25 spreads."""
+    from capsort.io.figures import separability_figure, separability_plot
+    from capsort.study.separability import DisplacementMap, smallest_separable_ratio
+
+    Ca, h = np.array([0.05, 0.1, 0.2, 0.3]), np.array([0.015, 0.15, 0.3, 0.5])
+    dy = 3.0 - 20.0 * Ca[:, None] + 1.0 * h[None, :]
+    dy[3, 3] = np.nan
+    m = DisplacementMap(Ca, h, dy)
+    fig = separability_plot(m)
+    left, right = fig.axes[0], fig.axes[1]  # the colour bar comes last
+    assert len(left.lines[0].get_xdata()) == 15 and len(left.lines[1].get_xdata()) == 1
+    curve = right.lines[0]
+    tops = curve.get_xdata()
+    assert len(tops) == 25
+    np.testing.assert_allclose(curve.get_ydata()[-3],
+                               smallest_separable_ratio(m, (0.015, tops[-3])).ratio)
+    plt.close(fig)
+    assert separability_figure(tmp_path / "s.png", m).stat().st_size > 10_000

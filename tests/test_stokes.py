@@ -356,6 +356,23 @@ def test_superlu_backend_matches(duct_ops, monkeypatch):
     assert np.linalg.norm(a.u - b.u) < 1e-10 * np.linalg.norm(b.u)
 
 
+@pytest.mark.skipif(not linear.have_pardiso(), reason="pypardiso not installed")
+def test_pardiso_back_substitution_matches_pypardiso(duct_ops):
+    """The factor's own phase-33 call equals pypardiso's solve, for one and several
+    right-hand sides, and solves K x = b to round-off."""
+    _, direct = duct_ops
+    lu = direct.factorise()
+    assert lu._direct
+    rng = np.random.default_rng(3)
+    b = rng.standard_normal((direct.K.shape[0], 2))
+    x = lu.solve(b)
+    reference = lu._solver.solve(lu.U, b)
+    assert np.abs(x - reference).max() <= 1e-12 * np.abs(reference).max()
+    assert np.abs(lu.solve(b[:, 0]) - x[:, 0]).max() <= 1e-12 * np.abs(x).max()
+    r = b - direct.K @ x
+    assert np.linalg.norm(r) < 1e-10 * np.linalg.norm(b)
+
+
 def test_warm_start_fewer_iterations(duct_ops):
     it, _ = duct_ops
     from capsort.solvers.flow import inlet_dirichlet, inlet_geometry

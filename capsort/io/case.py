@@ -221,7 +221,9 @@ class Numerics(_Section):
     # across the step's inner stages, except where the capsule is within reach of a
     # wall (the single layer and the wall images stay fresh in every stage)
     multirate: bool = False
-    nthreads: Annotated[int, Field(ge=1, le=64)] = 1
+    # threads of the spherical-harmonic transforms and the pair loops; "auto": the
+    # cores available, capped by OMP_NUM_THREADS (capsort.threads)
+    nthreads: Literal["auto"] | Annotated[int, Field(ge=1, le=64)] = "auto"
 
 
     def ggem_alpha_for(self, periodic: bool) -> float | str:

@@ -12,6 +12,7 @@ from capsort.geometry.files import atomic_path
 from capsort.geometry.outline import device_outline
 
 from ..study.analysis import outlet_dy_curve
+from ..study.separability import DisplacementMap, smallest_separable_ratio
 
 matplotlib.use("Agg")  # files only, no screen: before pyplot is imported
 import matplotlib.pyplot as plt  # noqa: E402
@@ -170,6 +171,43 @@ def outlet_dy_plot(table, radius: float = 1.0):
 def outlet_dy_figure(path: str | Path, *args, **kwargs) -> Path:
     """Write :func:`outlet_dy_plot` as a PNG; returns the path."""
     return save_figure(outlet_dy_plot(*args, **kwargs), path)
+
+
+def separability_plot(m: DisplacementMap, h_lo: float | None = None, diameter: float = 2.0):
+    """Which pairs a device sorts: the displacement map and the smallest separable Ca ratio.
+
+    Left: ``outlet_dy`` over (Ca, h_ini), the swept points marked.  Right: the
+    smallest ``Ca_soft / Ca_stiff`` sorted apart when both arrive anywhere in a
+    spread of release offsets ``[h_lo, h_hi]``, against ``h_hi``
+    (:func:`capsort.study.separability.smallest_separable_ratio`; ``h_lo``
+    defaults to the smallest swept offset).
+    """
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
+    CA, H = np.meshgrid(m.Ca, m.h, indexing="ij")
+    filled = left.contourf(CA, H, np.ma.masked_invalid(m.dy), levels=12, cmap="viridis")
+    fig.colorbar(filled, ax=left, label="outlet displacement Δy / a")
+    left.plot(CA[np.isfinite(m.dy)], H[np.isfinite(m.dy)], "k.", ms=4, label="runs")
+    if np.any(~np.isfinite(m.dy)):
+        left.plot(CA[~np.isfinite(m.dy)], H[~np.isfinite(m.dy)], "rx", label="no outlet")
+    left.set_xlabel("Ca")
+    left.set_ylabel("release offset h_ini / a")
+    left.legend(loc="upper right", fontsize=8)
+    lo = float(m.h[0] if h_lo is None else h_lo)
+    tops = np.linspace(lo, m.h[-1], 25)
+    ratios = [smallest_separable_ratio(m, (lo, top), diameter).ratio for top in tops]
+    right.plot(tops, ratios, "o-", ms=3)
+    right.axhline(1.5, color="0.5", ls="--", lw=1, label="ratio 1.5 (experiments)")
+    right.set_xlabel(f"release spread: h_ini anywhere in [{lo:g}, h_hi]; h_hi / a")
+    right.set_ylabel("smallest separable Ca ratio")
+    right.grid(alpha=0.3)
+    right.legend(fontsize=8)
+    fig.suptitle("separability: exit regions (radius a) apart over the spread")
+    return fig
+
+
+def separability_figure(path: str | Path, *args, **kwargs) -> Path:
+    """Write :func:`separability_plot` as a PNG; returns the path."""
+    return save_figure(separability_plot(*args, **kwargs), path)
 
 
 def _surface_projection(ax, snap: dict, field: str, cmap: str = "viridis", norm=None):

@@ -12,12 +12,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 from ..study.analysis import FINISHED
+from ..study.separability import displacement_map
 from ..study.stages import nearest_snapshots, stage_stations, stage_values
 from .case import Case, CaseError, default_outlet_station, load_case, mesh_request
 from .figures import (
     area_tension_figure,
     outlet_dy_figure,
+    separability_figure,
     series_figures,
     stages_figure,
     trajectory_figure,
@@ -87,6 +91,12 @@ def sweep_runs(directory: Path) -> list[dict]:
 def _plot_sweep(directory: Path) -> list[Path]:
     """Figures of a sweep directory (see :func:`plot_run`)."""
     written = [outlet_dy_figure(directory / "outlet_dy.png", directory / "results.csv")]
+    try:  # a sweep over Ca × h_ini with outlet displacements: its separability too
+        dmap = displacement_map(directory / "results.csv")
+    except (ValueError, KeyError):
+        dmap = None
+    if dmap is not None and np.isfinite(dmap.dy).sum() >= 4:
+        written.append(separability_figure(directory / "separability.png", dmap))
     runs = sweep_runs(directory)
     if runs:
         written.append(area_tension_figure(directory / "area_tension.png", runs))

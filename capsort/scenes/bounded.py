@@ -38,6 +38,7 @@ from ..simulation import Simulation, TimeStepping
 from ..stiffness import MembraneStiffness, choose_time_scheme
 from ..stop_rules import LeftDomain, OutletReached, ShapeRunaway, Stagnation
 from ..study.stages import stage_stations, stage_values
+from ..threads import with_threads
 from .meshes import build_mesh, stokes_operator
 
 __all__ = ["setup", "release_center", "alpha_probe", "SAMPLE_EVERY", "MIN_START_GAP"]
@@ -110,6 +111,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     progress : {"auto", "bar", "log", "none"}
     """
     t0 = time.perf_counter()
+    case = with_threads(case)
     c, nm, o, scene = case.capsule, case.numerics, case.output, case.scene
     op = stokes_operator(build_mesh(case), nm.solver)
     mesh = op.domain  # the cached operator's own mesh object

@@ -36,6 +36,7 @@ from ..membrane import Membrane
 from ..simulation import Simulation, TimeStepping
 from ..stiffness import MembraneStiffness, choose_time_scheme
 from ..stop_rules import ShapeRunaway, SteadyState
+from ..threads import with_threads
 
 __all__ = ["setup", "simple_shear", "SHEAR_DT_MAX", "SHEAR_RTOL"]
 
@@ -76,6 +77,7 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     progress : {"auto", "bar", "log", "none"}
     """
     t0 = time.perf_counter()
+    case = with_threads(case)
     c, nm, o = case.capsule, case.numerics, case.output
     ref = reference_shape(c.shape, nm.degree, c.aspect_ratio, c.axis)
     membrane = Membrane(ref, law=c.law, Cb=c.Cb, skalak_C=c.skalak_C, prestress=c.prestress,

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy.spatial import cKDTree
 
 __all__ = ["image_velocity", "image_velocity_dense", "local_velocity_all",
@@ -77,7 +77,7 @@ def _blake_pair(Rx, Ry, Rz, inv, Fx, Fy, Fz, nx, ny, nz, h):
             c_F * Fz + c_R * Rz + c_n * nz)
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=_FASTMATH, parallel=True)
 def image_velocity(out, points, ystar, forces, normal, height, cutoff, scale,
                    blend_radius, blend_mode):
     """Accumulate ``scale · 8πμ u`` of Blake's images (pairs within ``cutoff``) into ``out``.
@@ -85,28 +85,32 @@ def image_velocity(out, points, ystar, forces, normal, height, cutoff, scale,
     ``forces[k]`` is the image's force times
     its weight; ``blend_mode`` 1/2 weights each pair by the fine/coarse blend of
     its distance to the mirror point (:func:`capsort.solvers.ggem.walls.blend_weight`
-    with ``blend_radius``).
+    with ``blend_radius``).  Targets are shared among the threads (each sums its
+    images in order, so the result does not depend on the thread count).
     """
     rc2 = cutoff * cutoff
-    for kk in range(ystar.shape[0]):
-        Fx, Fy, Fz = forces[kk, 0], forces[kk, 1], forces[kk, 2]
-        nx, ny, nz = normal[kk, 0], normal[kk, 1], normal[kk, 2]
-        h = height[kk]
-        for ii in range(points.shape[0]):
-            Rx = points[ii, 0] - ystar[kk, 0]
-            Ry = points[ii, 1] - ystar[kk, 1]
-            Rz = points[ii, 2] - ystar[kk, 2]
+    for ii in prange(points.shape[0]):
+        x0, x1, x2 = points[ii, 0], points[ii, 1], points[ii, 2]
+        ux = uy = uz = 0.0
+        for kk in range(ystar.shape[0]):
+            Rx = x0 - ystar[kk, 0]
+            Ry = x1 - ystar[kk, 1]
+            Rz = x2 - ystar[kk, 2]
             r, w = _pair(Rx * Rx + Ry * Ry + Rz * Rz, rc2, 0.0, blend_radius, blend_mode)
             if w == 0.0:
                 continue
-            ux, uy, uz = _blake_pair(Rx, Ry, Rz, 1.0 / r, Fx, Fy, Fz, nx, ny, nz, h)
-            f = w * scale
-            out[ii, 0] += f * ux
-            out[ii, 1] += f * uy
-            out[ii, 2] += f * uz
+            vx, vy, vz = _blake_pair(Rx, Ry, Rz, 1.0 / r, forces[kk, 0], forces[kk, 1],
+                                     forces[kk, 2], normal[kk, 0], normal[kk, 1],
+                                     normal[kk, 2], height[kk])
+            ux += w * vx
+            uy += w * vy
+            uz += w * vz
+        out[ii, 0] += scale * ux
+        out[ii, 1] += scale * uy
+        out[ii, 2] += scale * uz
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=_FASTMATH, parallel=True)
 def image_velocity_dense(out, px, py, pz, yx, yy, yz, fx, fy, fz, nx, ny, nz, height, scale):
     """:func:`image_velocity` for every pair, unweighted: the same sum, vectorised.
 
@@ -115,7 +119,7 @@ def image_velocity_dense(out, px, py, pz, yx, yy, yz, fx, fy, fz, nx, ny, nz, he
     evaluates several pairs per instruction (4× the pair loop above, measured on
     26000 images at 338 targets).
     """
-    for ii in range(px.shape[0]):
+    for ii in prange(px.shape[0]):
         x0, x1, x2 = px[ii], py[ii], pz[ii]
         ux = uy = uz = 0.0
         for kk in range(yx.shape[0]):
@@ -133,12 +137,12 @@ def image_velocity_dense(out, px, py, pz, yx, yy, yz, fx, fy, fz, nx, ny, nz, he
         out[ii, 2] += scale * uz
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=_FASTMATH, parallel=True)
 def oseen_velocity_dense(out, px, py, pz, yx, yy, yz, fx, fy, fz, scale, self_tol):
     """``scale · Σ_j S(x_i − y_j)·F_j`` over every pair farther than ``self_tol``, vectorised
     like :func:`image_velocity_dense` (the Oseen case of :func:`local_velocity_all`)."""
     st2 = self_tol * self_tol
-    for ii in range(px.shape[0]):
+    for ii in prange(px.shape[0]):
         x0, x1, x2 = px[ii], py[ii], pz[ii]
         ux = uy = uz = 0.0
         for j in range(yx.shape[0]):
@@ -158,7 +162,7 @@ def oseen_velocity_dense(out, px, py, pz, yx, yy, yz, fx, fy, fz, scale, self_to
         out[ii, 2] += scale * uz
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=_FASTMATH, parallel=True)
 def local_velocity_all(out, points, sources, forces, alpha, cutoff, scale, blend_radius,
                        blend_mode, self_tol):
     """Accumulate ``scale · Σ_j G_l(x_i − y_j)·F_j`` (pairs within ``cutoff``) into ``out``.
@@ -171,12 +175,13 @@ def local_velocity_all(out, points, sources, forces, alpha, cutoff, scale, blend
     c = 2.0 * alpha / _SQRT_PI
     rc2 = cutoff * cutoff
     st2 = self_tol * self_tol
-    for j in range(sources.shape[0]):
-        Fx, Fy, Fz = forces[j, 0], forces[j, 1], forces[j, 2]
-        for i in range(points.shape[0]):
-            rx = points[i, 0] - sources[j, 0]
-            ry = points[i, 1] - sources[j, 1]
-            rz = points[i, 2] - sources[j, 2]
+    for i in prange(points.shape[0]):
+        x0, x1, x2 = points[i, 0], points[i, 1], points[i, 2]
+        ux = uy = uz = 0.0
+        for j in range(sources.shape[0]):
+            rx = x0 - sources[j, 0]
+            ry = x1 - sources[j, 1]
+            rz = x2 - sources[j, 2]
             d, w = _pair(rx * rx + ry * ry + rz * rz, rc2, st2, blend_radius, blend_mode)
             if w == 0.0:
                 continue
@@ -187,14 +192,18 @@ def local_velocity_all(out, points, sources, forces, alpha, cutoff, scale, blend
                 s = alpha * d
                 e = math.erfc(s) * inv
                 gs = c * math.exp(-s * s)
-            a = (e - gs) * scale * w
-            b = (e + gs) * inv * inv * scale * w * (rx * Fx + ry * Fy + rz * Fz)
-            out[i, 0] += a * Fx + b * rx
-            out[i, 1] += a * Fy + b * ry
-            out[i, 2] += a * Fz + b * rz
+            Fx, Fy, Fz = forces[j, 0], forces[j, 1], forces[j, 2]
+            a = (e - gs) * w
+            b = (e + gs) * inv * inv * w * (rx * Fx + ry * Fy + rz * Fz)
+            ux += a * Fx + b * rx
+            uy += a * Fy + b * ry
+            uz += a * Fz + b * rz
+        out[i, 0] += scale * ux
+        out[i, 1] += scale * uy
+        out[i, 2] += scale * uz
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=_FASTMATH, parallel=True)
 def global_velocity_all(out, points, sources, forces, alpha, scale):
     """Accumulate ``scale · Σ_j G_g(x_i − y_j)·F_j`` over every pair into ``out``.
 
@@ -204,7 +213,7 @@ def global_velocity_all(out, points, sources, forces, alpha, scale):
     """
     c = 2.0 * alpha / _SQRT_PI
     b0 = c * alpha * alpha * (2.0 / 3.0)  # lim B/r² at r = 0
-    for i in range(points.shape[0]):
+    for i in prange(points.shape[0]):
         xi, yi, zi = points[i, 0], points[i, 1], points[i, 2]
         ux = uy = uz = 0.0
         for j in range(sources.shape[0]):
@@ -232,7 +241,7 @@ def global_velocity_all(out, points, sources, forces, alpha, scale):
         out[i, 2] += scale * uz
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FASTMATH)
+@njit(cache=True, error_model="numpy", fastmath=_FASTMATH, parallel=True)
 def gaussian_density(out, points, sources, forces, alpha, cutoff):
     """Accumulate ``Σ_j F_j g(x_i − y_j)`` (pairs within ``cutoff``) into ``out``.
 
@@ -242,7 +251,7 @@ def gaussian_density(out, points, sources, forces, alpha, cutoff):
     a2 = alpha * alpha
     norm = alpha * a2 / _PI_1_5
     rc2 = cutoff * cutoff
-    for i in range(points.shape[0]):
+    for i in prange(points.shape[0]):
         xi, yi, zi = points[i, 0], points[i, 1], points[i, 2]
         sx = sy = sz = 0.0
         for j in range(sources.shape[0]):

@@ -20,6 +20,8 @@ right-hand side); the units are those of the system (loads in ``mu U a``).
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import pyamg
 import scipy.sparse as sp
@@ -91,10 +93,36 @@ class PardisoLDLT:
             ps.iparm[i - 1] = v
         ps.factorize(self.U)
         self.nnz = int(ps.iparm[17])
+        # PARDISO's one-based int32 indices, once: pypardiso's own solve converts them
+        # and compares the matrix with the factorised one on every call (7 of the 54 ms
+        # of a solve at 125k unknowns); the factor is fixed, so phase 33 is called here
+        self._ia = np.ascontiguousarray(self.U.indptr, dtype=np.int32) + 1
+        self._ja = np.ascontiguousarray(self.U.indices, dtype=np.int32) + 1
+        self._direct = all(hasattr(ps, a) for a in ("_mkl_pardiso", "pt", "_pt_type", "perm"))
 
     def solve(self, b: np.ndarray) -> np.ndarray:
-        """``K^-1 b`` by forward/back substitution."""
-        return self._solver.solve(self.U, b)
+        """``K^-1 b`` by forward/back substitution (``b``: ``(n,)`` or ``(n, k)``)."""
+        ps = self._solver
+        if not self._direct:  # a pypardiso without the attributes used below
+            return ps.solve(self.U, b)
+        b = np.asfortranarray(b, dtype=np.float64)
+        x = np.zeros_like(b)
+        err = ctypes.c_int32(0)
+        i32, f64 = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_double)
+
+        def int_ref(v):
+            return ctypes.byref(ctypes.c_int32(v))
+
+        ps._mkl_pardiso(ps.pt.ctypes.data_as(ctypes.POINTER(ps._pt_type[0])), int_ref(1),
+                        int_ref(1), int_ref(ps.mtype), int_ref(33), int_ref(self.U.shape[0]),
+                        self.U.data.ctypes.data_as(f64), self._ia.ctypes.data_as(i32),
+                        self._ja.ctypes.data_as(i32), ps.perm.ctypes.data_as(i32),
+                        int_ref(1 if b.ndim == 1 else b.shape[1]),
+                        ps.iparm.ctypes.data_as(i32), int_ref(0), b.ctypes.data_as(f64),
+                        x.ctypes.data_as(f64), ctypes.byref(err))
+        if err.value != 0:
+            raise RuntimeError(f"PARDISO back-substitution failed (error {err.value})")
+        return np.ascontiguousarray(x)
 
     def __del__(self):  # release PARDISO's internal memory with the factor
         try:
