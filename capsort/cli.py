@@ -145,6 +145,21 @@ def cmd_plot(args) -> int:
     return EXIT_OK
 
 
+def cmd_report(args) -> int:
+    from .study.report import report  # heavy imports per command (see cmd_mesh)
+
+    try:
+        text = report(args.dirs, args.stations)
+    except (FileNotFoundError, KeyError, ValueError) as exc:
+        raise CaseError(str(exc).splitlines()[0]) from None
+    print(text)
+    if args.md:
+        from .io.output import write_text
+
+        write_text(args.md, text)
+    return EXIT_OK
+
+
 def cmd_sweep(args) -> int:
     from .study.sweep import run_sweep  # heavy imports per command (see cmd_mesh)
 
@@ -176,6 +191,12 @@ def build_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="write the figures of a run directory")
     pl.add_argument("dir")
     pl.set_defaults(func=cmd_plot)
+    rp = sub.add_parser("report", help="markdown tables of finished runs and sweeps")
+    rp.add_argument("dirs", nargs="+", metavar="RUN_OR_SWEEP_DIR")
+    rp.add_argument("--stations", type=float, nargs="*", default=[],
+                    help="x stations at which to read the centroid's y")
+    rp.add_argument("--md", help="also write the report to this file")
+    rp.set_defaults(func=cmd_report)
     rs = sub.add_parser("resume", help="continue a killed run from its checkpoint")
     rs.add_argument("dir")
     rs.set_defaults(func=cmd_resume)

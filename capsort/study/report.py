@@ -1,0 +1,176 @@
+"""Markdown tables of finished runs and sweeps: what ``capsort report`` prints.
+
+Everything is read back from the run directories (``case.yaml``,
+``summary.json``, ``result.h5``) and a sweep's ``results.csv`` and
+``sweep.json``, so a report can be rebuilt at any time from the outputs alone.
+
+- :func:`run_row` and :func:`runs_markdown`: one row per run — resolution
+  (preset, degree, mesh, step tolerance), stop reason, ``outlet_dy`` and the
+  preset's expected error, the centroid's ``y`` where it crosses chosen
+  stations (read off the time series), closest approach to a wall, largest
+  area change, volume drift, wall time, steps, right-hand sides and the split of
+  the wall time (FE solve, wall data, ...; the rest is "other");
+- :func:`stages_markdown`: largest energy density and tension at the paper's
+  three stages (:mod:`capsort.study.stages`);
+- :func:`sweep_markdown`: a sweep's points, its wall time and failures with
+  their messages, and, over Ca × h_ini, the separability table
+  (:mod:`capsort.study.separability`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from capsort.io.case import load_case
+from capsort.io.output import read_series
+
+from .analysis import FINISHED, read_table
+from .separability import displacement_map, separability_table
+from .stages import stage_stations, stage_values, station_crossing_y
+
+__all__ = ["SPLIT", "report", "run_row", "runs_markdown", "stages_markdown", "sweep_markdown"]
+
+#: Columns of the cost split: (heading, key of summary.json's ``cost_s``).
+SPLIT = (("FE solve", "solve"), ("wall data", "wall_data"), ("near wall", "near_wall"),
+         ("G_g sum", "global_free"), ("single layer", "single_layer"),
+         ("u at nodes", "evaluate"))
+
+#: Stop reasons of a run that reached where it was going.
+_ARRIVED = ("outlet", "t_end", "stagnation", "steady")
+
+
+def run_row(run: Path, stations=()) -> dict:
+    """The facts of one finished run directory (see the module docstring)."""
+    run = Path(run)
+    case = load_case(run / "case.yaml")
+    s = json.loads((run / "summary.json").read_text())
+    series = read_series(run)
+    cost = s.get("cost_s", {})
+    n = max(int(s.get("rhs_evaluations") or 0), 1)
+    wall = float(s.get("wall_time_s") or 0.0)
+    split = {name: cost.get(key, 0.0) / wall if wall else 0.0 for name, key in SPLIT}
+    split["other"] = max(0.0, 1.0 - sum(split.values()))
+    scene = case.scene
+    mesh = getattr(scene, "mesh", None)
+    station = s.get("outlet_station")
+    stages = (stage_values(series, stage_stations(scene, station))
+              if scene.kind == "device" and station is not None else {})
+    return dict(run=run.name, Ca=case.capsule.Ca, h_ini=getattr(case.capsule, "h_ini", None),
+                preset=s.get("preset", case.numerics.preset), degree=case.numerics.degree,
+                mesh="–" if mesh is None else f"{mesh.h_max:g}/{mesh.h_min:g}",
+                step_tol=case.numerics.step_tol, status=s.get("stop_reason") or s.get("status"),
+                outlet_dy=s.get("outlet_dy"), expected_error=s.get("expected_error"),
+                taylor_D=s.get("taylor_D"),
+                stations={x: station_crossing_y(series["centroid"], x) for x in stations},
+                wall_s=wall, steps=s.get("steps"), rhs=n, split=split,
+                closest=s.get("min_wall_distance"), area=s.get("max_area_change"),
+                volume_drift=s.get("volume_drift"), message=s.get("message"), stages=stages)
+
+
+def _fmt(v, spec: str) -> str:
+    return "–" if v is None else format(v, spec)
+
+
+def _table(head, rows) -> list[str]:
+    return (["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+            + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def runs_markdown(rows, stations=()) -> str:
+    """The runs' table and, below it, the messages of runs that did not arrive."""
+    head = (["run", "Ca", "h_ini", "preset", "p", "mesh", "stop", "outlet_dy", "expected error"]
+            + [f"y(x={x:g})" for x in stations]
+            + ["D", "closest", "max A/A0 − 1", "vol. drift", "wall s", "steps", "RHS"]
+            + [name for name, _ in SPLIT] + ["other"])
+    cells = []
+    for r in rows:
+        c = [r["run"], f"{r['Ca']:g}", _fmt(r["h_ini"], "g"), str(r["preset"]), str(r["degree"]),
+             r["mesh"], str(r["status"]), _fmt(r["outlet_dy"], ".4f"),
+             _fmt(r["expected_error"], ".2%")]
+        c += [_fmt(r["stations"][x], ".3f") for x in stations]
+        c += [_fmt(r["taylor_D"], ".4f"), _fmt(r["closest"], ".3f"), _fmt(r["area"], ".2f"),
+              _fmt(r["volume_drift"], ".2%"), f"{r['wall_s']:.0f}", str(r["steps"]),
+              str(r["rhs"])]
+        c += [f"{100 * r['split'][name]:.0f}%" for name, _ in SPLIT]
+        c.append(f"{100 * r['split']['other']:.0f}%")
+        cells.append(c)
+    lines = _table(head, cells)
+    notes = [f"- {r['run']}: {r['message']}" for r in rows
+             if r["status"] not in _ARRIVED and r["message"]]
+    return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
+
+
+def stages_markdown(rows) -> str:
+    """E_max and τ_max (units Gs) at the stages touching / gap / past, and t there."""
+    head = ["run", "Ca", "h_ini", "p", "stage", "t", "x", "y", "E_max", "τ_max", "A/A0 − 1"]
+    cells = []
+    for r in rows:
+        for name, v in r["stages"].items():
+            c = [r["run"], f"{r['Ca']:g}", _fmt(r["h_ini"], "g"), str(r["degree"]), name]
+            c += (["not reached"] + [""] * 5 if v is None else
+                  [f"{v['t']:.2f}", f"{v['x']:.2f}", f"{v['y']:.3f}", f"{v['max_energy']:.3g}",
+                   f"{v['max_tension']:.3g}", f"{v['area_change']:.3g}"])
+            cells.append(c)
+    return "\n".join(_table(head, cells)) + "\n" if cells else ""
+
+
+def sweep_markdown(directory: Path, spreads=None) -> str:
+    """A sweep directory: its points, wall time, failures and (Ca × h_ini) separability.
+
+    ``spreads``: release spreads ``(h_lo, h_hi)`` for the separability table
+    (default: from the smallest swept offset to each swept offset).
+    """
+    directory = Path(directory)
+    meta = json.loads((directory / "sweep.json").read_text())
+    rows = read_table(directory)
+    varied = list(meta.get("varied", []))
+    head = ["name", *varied, "status", "outlet_dy", "taylor_D", "wall s"]
+    cells = [[str(r.get("name")), *(_fmt(r.get(k), "g") for k in varied), str(r.get("status")),
+              _fmt(r.get("outlet_dy"), ".4f"), _fmt(r.get("taylor_D"), ".4f"),
+              _fmt(r.get("wall_time_s"), ".0f")] for r in rows]
+    done = [r for r in rows if r.get("status") in FINISHED]
+    total = sum(float(r.get("wall_time_s") or 0.0) for r in rows)
+    lines = [f"Sweep `{meta.get('sweep') or directory.name}`: {len(done)} of "
+             f"{meta.get('n_points')} points finished"
+             f"{'' if meta.get('finished') else ' (interrupted)'}; wall time "
+             f"{meta.get('wall_time_s', 0.0):.0f} s on {meta.get('scheduler') or 'the cluster'}"
+             f" ({total:.0f} s of runs).", ""]
+    lines += _table(head, cells)
+    failed = [r for r in rows if r.get("status") not in FINISHED]
+    if failed:
+        lines += ["", "Failed points:"]
+        lines += [f"- {r.get('name')}: {r.get('message') or r.get('status')}" for r in failed]
+    try:
+        dmap = displacement_map(rows)
+    except ValueError:
+        dmap = None
+    if dmap is not None:
+        if spreads is None:
+            spreads = [(dmap.h[0], h) for h in dmap.h]
+        sep = separability_table(dmap, spreads)
+        keys = [k for k in sep[0] if k.startswith("margin")]
+        lines += ["", "Separability over release spreads (exit regions of radius a; "
+                  "margin > 0: sorted apart over the whole spread):", ""]
+        lines += _table(["h_ini spread", "smallest Ca ratio", "pair", *keys],
+                        [[r["spread"], _fmt(r["ratio"], ".3f"),
+                          "–" if r["ratio"] != r["ratio"] else
+                          f"{r['Ca_stiff']:.3g} / {r['Ca_soft']:.3g}",
+                          *(_fmt(r[k], "+.3f") for k in keys)] for r in sep])
+    return "\n".join(lines) + "\n"
+
+
+def report(paths, stations=()) -> str:
+    """The report of run and sweep directories, in the order given."""
+    runs, parts = [], []
+    for p in map(Path, paths):
+        if (p / "sweep.json").exists():
+            parts.append(sweep_markdown(p))
+        elif (p / "summary.json").exists():
+            runs.append(run_row(p, stations))
+        else:
+            raise FileNotFoundError(f"{p}: neither a run (summary.json) nor a sweep "
+                                    "(sweep.json) directory")
+    if runs:
+        parts.insert(0, runs_markdown(runs, stations) + "\n" + stages_markdown(runs))
+    return "\n".join(parts)

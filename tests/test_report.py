@@ -1,0 +1,63 @@
+"""``capsort report``: the tables are rebuilt from the outputs alone and say what they hold."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from capsort.cli import main
+from capsort.study.report import report, sweep_markdown
+from capsort.study.separability import displacement_map, separability_table
+
+CA = (0.05, 0.1, 0.2, 0.3)
+H = (0.015, 0.15, 0.3)
+
+
+def write_sweep(directory, failed=("Ca=0.3_h=0.3",)):
+    directory.mkdir(parents=True, exist_ok=True)
+    lines = ["name,capsule.Ca,capsule.h_ini,status,message,wall_time_s,outlet_dy"]
+    for Ca in CA:
+        for h in H:
+            name = f"Ca={Ca:g}_h={h:g}"
+            if name in failed:
+                lines.append(f"{name},{Ca},{h},failed,volume collapse at t = 9.1,42.0,")
+            else:
+                lines.append(f"{name},{Ca},{h},done,,100.0,{4.0 - 10 * Ca + h:.6f}")
+    (directory / "results.csv").write_text("\n".join(lines) + "\n")
+    (directory / "sweep.json").write_text(json.dumps({
+        "sweep": "map.yaml", "varied": ["capsule.Ca", "capsule.h_ini"], "finished": True,
+        "n_points": len(CA) * len(H), "wall_time_s": 654.0, "scheduler": "LocalCluster(2)"}))
+    return directory
+
+
+def test_sweep_report_lists_time_failures_and_separability(tmp_path):
+    d = write_sweep(tmp_path / "map")
+    text = sweep_markdown(d)
+    assert "11 of 12 points finished" in text and "wall time 654 s" in text
+    assert "(1142 s of runs)" in text  # 11 × 100 + 42
+    assert "- Ca=0.3_h=0.3: volume collapse at t = 9.1" in text
+    rows = separability_table(displacement_map(d), [(0.015, h) for h in H])
+    for r in rows:  # the table's numbers are the analysis's
+        assert f"| {r['spread']} | {r['ratio']:.3f} |" in text
+    assert f"{rows[0]['margin 0.05/0.3']:+.3f}" in text
+
+
+def test_report_command_writes_markdown_and_rejects_other_directories(tmp_path, capsys):
+    d = write_sweep(tmp_path / "map")
+    out = tmp_path / "report.md"
+    assert main(["report", str(d), "--md", str(out)]) == 0
+    assert out.read_text() == report([d])
+    assert main(["report", str(tmp_path / "nothing")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "nothing" in err[0] and "neither a run" in err[0]
+
+
+@pytest.mark.parametrize("spread", [(0.015, 0.15)])
+def test_margin_sign_matches_the_exit_positions(tmp_path, spread):
+    """dy = 4 − 10 Ca + h: Ca 0.05 and 0.3 exit 2.5 − Δh apart over the spread."""
+    m = displacement_map(write_sweep(tmp_path / "map", failed=()))
+    (row,) = separability_table(m, [spread])
+    assert row["margin 0.05/0.3"] == pytest.approx(2.5 - (spread[1] - spread[0]) - 2.0)
+    assert np.isfinite(row["ratio"])
