@@ -146,7 +146,7 @@ def outlet_dy_plot(table, radius: float = 1.0):
     Each point carries its exit region, a circle of the capsule radius around
     the outlet centroid drawn at its Ca (a vertical bar of ±``radius`` in y):
     two points whose bars overlap exit in overlapping regions (their overlap
-    fractions are in :func:`capsort.analysis.pairwise_overlaps`).
+    fractions are in :func:`capsort.study.analysis.pairwise_overlaps`).
 
     Parameters
     ----------
