@@ -52,11 +52,12 @@ def use_threads(setting: int | str) -> int:
     one run per process, as the CLI, the sweeps and the demo run them.
     """
     import numba
-    from threadpoolctl import threadpool_limits
+    from threadpoolctl import ThreadpoolController
 
     n = resolve_threads(setting)
     numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
-    threadpool_limits(limits={"openblas": 1})  # numpy's and scipy's; MKL (PARDISO) untouched
+    # numpy's and scipy's OpenBLAS (both loaded by now); MKL, PARDISO's, keeps its threads
+    ThreadpoolController().select(internal_api="openblas").limit(limits=1)
     return n
 
 

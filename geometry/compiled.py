@@ -10,7 +10,7 @@ interpolated linearly over a triangle (Newton's method from the closest point).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 __all__ = ["build_bvh", "bvh_closest", "normal_projection"]
 
@@ -218,7 +218,11 @@ def _box_distance2(px, py, pz, lo, hi, i):
     return gx * gx + gy * gy + gz * gz
 
 
-@njit(cache=True, error_model="numpy")
+#: Points a thread takes at a time in :func:`bvh_closest` (each block has its own stack).
+BLOCK = 32
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
 def bvh_closest(P, A, B, C, lo, hi, child, span, order, best, Q, tri):
     """Exact closest point of each point on the triangles of a hierarchy, in place.
 
@@ -226,10 +230,21 @@ def bvh_closest(P, A, B, C, lo, hi, child, span, order, best, Q, tri):
     no nearer than the best distance so far, so every triangle that could be
     nearer is tried.  ``best`` comes in as each point's search radius (``inf``
     for no limit; a known upper bound prunes from the root): a point with no
-    triangle nearer keeps it and its ``tri`` is left as it came.
+    triangle nearer keeps it and its ``tri`` is left as it came.  Blocks of
+    :data:`BLOCK` points are shared among the threads (each point's search is
+    its own, so the result does not depend on their number).
     """
+    n = P.shape[0]
+    for b in prange((n + BLOCK - 1) // BLOCK):
+        _closest_block(P, A, B, C, lo, hi, child, span, order, best, Q, tri, b * BLOCK,
+                       min(n, (b + 1) * BLOCK))
+
+
+@njit(cache=True, error_model="numpy")
+def _closest_block(P, A, B, C, lo, hi, child, span, order, best, Q, tri, start, stop):
+    """:func:`bvh_closest` for the points ``start:stop``."""
     stack = np.empty(2 * lo.shape[0] + 2, dtype=np.int64)
-    for p in range(P.shape[0]):
+    for p in range(start, stop):
         px, py, pz = P[p, 0], P[p, 1], P[p, 2]
         stack[0] = 0
         top = 1

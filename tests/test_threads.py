@@ -43,3 +43,12 @@ def test_pair_loops_do_not_depend_on_the_thread_count():
     for one, two in zip(*results, strict=True):
         assert np.array_equal(one, two)
         assert np.abs(one).max() > 0
+
+
+def test_use_threads_holds_openblas_to_one_thread():
+    import scipy.linalg  # noqa: F401  (scipy's OpenBLAS loaded, as in a run)
+    from threadpoolctl import threadpool_info
+
+    use_threads(1)
+    blas = [i for i in threadpool_info() if i["internal_api"] == "openblas"]
+    assert blas and all(i["num_threads"] == 1 for i in blas)

@@ -170,21 +170,24 @@ def factorise(K: sp.spmatrix, backend: str | None = None) -> PardisoLDLT | Super
     raise ValueError(f"unknown direct backend {backend!r}; use 'pardiso' or 'superlu'")
 
 
-def solve_direct(lu, K: sp.spmatrix, rhs: np.ndarray, rtol: float) -> tuple[np.ndarray, int]:
+def solve_direct(lu, K: sp.spmatrix, rhs: np.ndarray,
+                 rtol: float) -> tuple[np.ndarray, int, float]:
     """Back-substitute, then refine up to 3 times while ``||rhs - K x|| > 1e-2 rtol ||rhs||``.
 
     PARDISO's pivot perturbation can leave a small error (refinement is rarely
-    needed).  Returns the solution and the number of refinement steps.
+    needed).  Returns the solution, the number of refinement steps and the
+    relative residual ``||rhs - K x|| / ||rhs||`` of the solution returned (0 for
+    ``rhs = 0``), so that the caller need not form ``K x`` again.
     """
     x = lu.solve(rhs)
+    bnorm = float(np.linalg.norm(rhs))
+    rnorm = float(np.linalg.norm(rhs - K @ x))
     iterations = 0
-    for _ in range(3):
-        r = rhs - K @ x
-        if np.linalg.norm(r) <= 1e-2 * rtol * np.linalg.norm(rhs):
-            break
-        x = x + lu.solve(r)
+    while iterations < 3 and rnorm > 1e-2 * rtol * bnorm:
+        x = x + lu.solve(rhs - K @ x)
+        rnorm = float(np.linalg.norm(rhs - K @ x))
         iterations += 1
-    return x, iterations
+    return x, iterations, (rnorm / bnorm if bnorm > 0 else 0.0)
 
 
 def rigid_body_modes(points: np.ndarray, components: np.ndarray) -> np.ndarray:

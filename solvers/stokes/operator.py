@@ -277,14 +277,14 @@ class StokesOperator:
         if method == "direct":
             if self._lu is None:
                 self.factorise()
-            x, iterations = solve_direct(self._lu, self.K, rhs, self.rtol)
+            x, iterations, residual = solve_direct(self._lu, self.K, rhs, self.rtol)
         else:
             if self._amg is None:
                 self._build_preconditioner()
             x, iterations = minres_true_residual(self.K, rhs, self._M, self._x0_vector(x0),
                                                  self.rtol)
-        bnorm = np.linalg.norm(rhs)
-        residual = float(np.linalg.norm(rhs - self.K @ x) / bnorm) if bnorm > 0 else 0.0
+            bnorm = np.linalg.norm(rhs)
+            residual = float(np.linalg.norm(rhs - self.K @ x) / bnorm) if bnorm > 0 else 0.0
         full, mult = self.condensed.expand(x, x_d)
         return StokesSolution(u=full[: self.n_u], p=full[self.n_u:], iterations=iterations,
                               residual=residual, time_s=time.perf_counter() - t0, method=method,

@@ -1,0 +1,14 @@
+# Which pairs does the paper's device separate? (issue #14 item 2)  Outlet displacement over
+# capillary number x release offset; capsort.study.separability turns the table into the
+# release spreads over which two kinds of capsule exit apart, and the smallest Ca ratio the
+# device sorts (`capsort report` / `capsort plot` on the sweep directory).  At the draft
+# preset (error bound 3.4 % in outlet_dy, README "Accuracy presets"): 24 points, ~1.5 h on the
+# embedded 2-worker cluster of a 2-core machine.
+base: stiff_Ca0.05_h0.015.yaml
+set:
+  numerics.preset: draft
+  numerics.t_end: 40.0
+  output.vtk: false
+vary:
+  capsule.Ca: [0.05, 0.1, 0.2, 0.3]
+  capsule.h_ini: [0.015, 0.05, 0.15, 0.3, 0.4, 0.5]
