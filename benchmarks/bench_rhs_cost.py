@@ -30,6 +30,7 @@ import capsort
 from capsort.geometry.files import write_text
 from capsort.io.checkpoint import read_checkpoint
 from capsort.scenes.bounded import setup
+from capsort.threads import use_threads
 
 PARTS = ("single_layer", "global_free", "near_wall", "wall_data", "assembly", "solve",
          "evaluate")
@@ -45,6 +46,7 @@ def time_variants(run: Path, variants: dict, calls: int) -> dict:
         prob.rhs(0.0, state["state"])
     for _ in range(calls):
         for name, prob in problems.items():
+            use_threads(prob.nthreads)  # process-wide: each variant's own count
             timings = prob.flow.timings
             for k in timings:
                 timings[k] = 0.0
