@@ -1,10 +1,11 @@
 """Threads of one run: how many it uses, and the thread pools that must not spin against them.
 
 A run threads the spherical-harmonic transforms (ducc0) and the compiled pair
-loops of the GGEM short range (numba, ``prange`` over targets; every target's
-sum keeps its order, so the result does not depend on the thread count).  The
-FE back-substitution (PARDISO) streams its factor from memory and gains nothing
-from a second thread on this kind of machine (measured: 0.095 s either way).
+loops of the GGEM short range and the wall distance (numba, ``prange`` over
+targets; each target's sum keeps its order, so the result does not depend on
+the thread count).  MKL's PARDISO threads the FE back-substitution by itself
+(0.059 s on two threads against 0.093 s on one for the paper's device at the
+standard preset, ``benchmarks/results/threads.md``).
 
 What has to be kept in check is idle spinning: OpenBLAS, which numpy calls for
 the norms and dot products of the solver's vectors, busy-waits on every core
