@@ -35,12 +35,14 @@ def write_sweep(directory, failed=("Ca=0.3_h=0.3",)):
 def test_sweep_report_lists_time_failures_and_separability(tmp_path):
     d = write_sweep(tmp_path / "map")
     text = sweep_markdown(d)
-    assert "11 of 12 points finished" in text and "wall time 654 s" in text
-    assert "(1142 s of runs)" in text  # 11 × 100 + 42
+    assert "11 of 12 points finished" in text and "took 654 s" in text
+    assert "(1142 s of runs in all)" in text  # 11 × 100 + 42
     assert "- Ca=0.3_h=0.3: volume collapse at t = 9.1" in text
     rows = separability_table(displacement_map(d), [(0.015, h) for h in H])
     for r in rows:  # the table's numbers are the analysis's
-        assert f"| {r['spread']} | {r['ratio']:.3f} |" in text
+        ratio = "none in the swept Ca" if np.isnan(r["ratio"]) else f"{r['ratio']:.3f}"
+        assert f"| {r['spread']} | {ratio} |" in text
+    assert "unknown" in text  # the margin over the failed point's cell
     assert f"{rows[0]['margin 0.05/0.3']:+.3f}" in text
 
 

@@ -68,8 +68,10 @@ def run_row(run: Path, stations=()) -> dict:
                 volume_drift=s.get("volume_drift"), message=s.get("message"), stages=stages)
 
 
-def _fmt(v, spec: str) -> str:
-    return "–" if v is None else format(v, spec)
+def _fmt(v, spec: str, nan: str = "–") -> str:
+    if v is None:
+        return "–"
+    return nan if isinstance(v, float) and v != v else format(v, spec)
 
 
 def _table(head, rows) -> list[str]:
@@ -133,9 +135,9 @@ def sweep_markdown(directory: Path, spreads=None) -> str:
     total = sum(float(r.get("wall_time_s") or 0.0) for r in rows)
     lines = [f"Sweep `{meta.get('sweep') or directory.name}`: {len(done)} of "
              f"{meta.get('n_points')} points finished"
-             f"{'' if meta.get('finished') else ' (interrupted)'}; wall time "
-             f"{meta.get('wall_time_s', 0.0):.0f} s on {meta.get('scheduler') or 'the cluster'}"
-             f" ({total:.0f} s of runs).", ""]
+             f"{'' if meta.get('finished') else ' (interrupted)'}; the last `capsort sweep` "
+             f"took {meta.get('wall_time_s', 0.0):.0f} s on "
+             f"{meta.get('scheduler') or 'the cluster'} ({total:.0f} s of runs in all).", ""]
     lines += _table(head, cells)
     failed = [r for r in rows if r.get("status") not in FINISHED]
     if failed:
@@ -153,10 +155,10 @@ def sweep_markdown(directory: Path, spreads=None) -> str:
         lines += ["", "Separability over release spreads (exit regions of radius a; "
                   "margin > 0: sorted apart over the whole spread):", ""]
         lines += _table(["h_ini spread", "smallest Ca ratio", "pair", *keys],
-                        [[r["spread"], _fmt(r["ratio"], ".3f"),
+                        [[r["spread"], _fmt(r["ratio"], ".3f", "none in the swept Ca"),
                           "–" if r["ratio"] != r["ratio"] else
                           f"{r['Ca_stiff']:.3g} / {r['Ca_soft']:.3g}",
-                          *(_fmt(r[k], "+.3f") for k in keys)] for r in sep])
+                          *(_fmt(r[k], "+.3f", "unknown") for k in keys)] for r in sep])
     return "\n".join(lines) + "\n"
 
 
