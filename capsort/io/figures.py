@@ -12,7 +12,7 @@ from capsort.geometry.files import atomic_path
 from capsort.geometry.outline import device_outline
 
 from ..study.analysis import outlet_dy_curve
-from ..study.separability import DisplacementMap, smallest_separable_ratio
+from ..study.separability import DisplacementMap, separation_margin, smallest_separable_ratio
 
 matplotlib.use("Agg")  # files only, no screen: before pyplot is imported
 import matplotlib.pyplot as plt  # noqa: E402
@@ -176,31 +176,45 @@ def outlet_dy_figure(path: str | Path, *args, **kwargs) -> Path:
 def separability_plot(m: DisplacementMap, h_lo: float | None = None, diameter: float = 2.0):
     """Which pairs a device sorts: the displacement map and the smallest separable Ca ratio.
 
-    Left: ``outlet_dy`` over (Ca, h_ini), the swept points marked.  Right: the
-    smallest ``Ca_soft / Ca_stiff`` sorted apart when both arrive anywhere in a
-    spread of release offsets ``[h_lo, h_hi]``, against ``h_hi``
-    (:func:`capsort.study.separability.smallest_separable_ratio`; ``h_lo``
-    defaults to the smallest swept offset).
+    Left: ``outlet_dy`` over (Ca, h_ini), the swept points marked (red: no outlet
+    value).  Right: the smallest ``Ca_soft / Ca_stiff`` sorted apart when both
+    arrive anywhere in a spread of release offsets ``[h_lo, h_hi]``, against
+    ``h_hi`` (:func:`capsort.study.separability.smallest_separable_ratio`;
+    ``h_lo`` defaults to the smallest swept offset), and, dashed on the right
+    axis, the margin of the widest pair (the swept range's ends): above 0 they
+    exit apart over the whole spread.
     """
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
     CA, H = np.meshgrid(m.Ca, m.h, indexing="ij")
     filled = left.contourf(CA, H, np.ma.masked_invalid(m.dy), levels=12, cmap="viridis")
     fig.colorbar(filled, ax=left, label="outlet displacement Δy / a")
-    left.plot(CA[np.isfinite(m.dy)], H[np.isfinite(m.dy)], "k.", ms=4, label="runs")
-    if np.any(~np.isfinite(m.dy)):
-        left.plot(CA[~np.isfinite(m.dy)], H[~np.isfinite(m.dy)], "rx", label="no outlet")
+    ok = np.isfinite(m.dy)
+    left.plot(CA[ok], H[ok], "k.", ms=5, clip_on=False, label="runs")
+    if np.any(~ok):
+        left.plot(CA[~ok], H[~ok], "rx", clip_on=False, label="no outlet value")
     left.set_xlabel("Ca")
     left.set_ylabel("release offset h_ini / a")
     left.legend(loc="upper right", fontsize=8)
     lo = float(m.h[0] if h_lo is None else h_lo)
     tops = np.linspace(lo, m.h[-1], 25)
     ratios = [smallest_separable_ratio(m, (lo, top), diameter).ratio for top in tops]
-    right.plot(tops, ratios, "o-", ms=3)
+    right.plot(tops, ratios, "o-", ms=3, label="smallest separable ratio")
     right.axhline(1.5, color="0.5", ls="--", lw=1, label="ratio 1.5 (experiments)")
+    if np.all(np.isnan(ratios)):
+        right.text(0.5, 0.6, f"no pair within Ca {m.Ca[0]:g}–{m.Ca[-1]:g}\nexits a diameter apart",
+                   transform=right.transAxes, ha="center")
+    right.set_xlim(lo, m.h[-1])
     right.set_xlabel(f"release spread: h_ini anywhere in [{lo:g}, h_hi]; h_hi / a")
     right.set_ylabel("smallest separable Ca ratio")
     right.grid(alpha=0.3)
-    right.legend(fontsize=8)
+    twin = right.twinx()
+    margins = [separation_margin(m, m.Ca[0], m.Ca[-1], (lo, top), diameter) for top in tops]
+    twin.plot(tops, margins, "C1--", label=f"margin of Ca {m.Ca[0]:g} / {m.Ca[-1]:g}")
+    twin.axhline(0.0, color="C1", lw=0.5)
+    twin.set_ylabel(f"margin of Ca {m.Ca[0]:g} / {m.Ca[-1]:g} (units a)", color="C1")
+    handles = right.get_legend_handles_labels()
+    extra = twin.get_legend_handles_labels()
+    right.legend(handles[0] + extra[0], handles[1] + extra[1], fontsize=8, loc="upper left")
     fig.suptitle("separability: exit regions (radius a) apart over the spread")
     return fig
 
