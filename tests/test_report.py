@@ -63,3 +63,30 @@ def test_margin_sign_matches_the_exit_positions(tmp_path, spread):
     (row,) = separability_table(m, [spread])
     assert row["margin 0.05/0.3"] == pytest.approx(2.5 - (spread[1] - spread[0]) - 2.0)
     assert np.isfinite(row["ratio"])
+
+
+def test_run_rows_show_what_the_run_has(tmp_path):
+    """A shear run has no mesh and no release offset: the row says so, and shows its D,
+    wall time and cost split as summary.json has them."""
+    from capsort.api import save_case
+    from capsort.io.case import load_case
+    from capsort.io.output import RunFiles
+    from capsort.study.report import run_row, runs_markdown
+
+    run = tmp_path / "shear"
+    save_case(run, load_case({"scene": {"kind": "shear"}, "capsule": {"Ca": 0.15}}))
+    n = 5
+    RunFiles(run).write_result(dict(t=np.linspace(0, 1, n), centroid=np.zeros((n, 3)),
+                                    taylor_D=np.full(n, 0.27), area=np.full(n, 12.6),
+                                    max_tension=np.ones(n), max_energy=np.ones(n),
+                                    volume=np.ones(n), inclination=np.zeros(n),
+                                    extent=np.ones((n, 3))), [])
+    (run / "summary.json").write_text(json.dumps({
+        "status": "done", "stop_reason": "steady", "wall_time_s": 4.0, "steps": 95,
+        "rhs_evaluations": 292, "taylor_D": 0.2718, "preset": "standard",
+        "expected_error": 0.00011, "cost_s": {"single_layer": 3.0}}))
+    row = run_row(run)
+    assert row["mesh"] == "–" and row["h_ini"] is None and row["split"]["single layer"] == 0.75
+    line = runs_markdown([row]).splitlines()[2]
+    assert line.startswith("| shear | 0.15 | – | standard |") and "| 0.2718 |" in line
+    assert "| 75% |" in line and "| 0.01% |" in line

@@ -52,11 +52,13 @@ def run_row(run: Path, stations=()) -> dict:
     split = {name: cost.get(key, 0.0) / wall if wall else 0.0 for name, key in SPLIT}
     split["other"] = max(0.0, 1.0 - sum(split.values()))
     scene = case.scene
-    mesh = getattr(scene, "mesh", None)
+    meshed = scene.kind != "shear"  # shear has no mesh and no release offset to show
+    mesh = getattr(scene, "mesh", None) if meshed else None
     station = s.get("outlet_station")
     stages = (stage_values(series, stage_stations(scene, station))
               if scene.kind == "device" and station is not None else {})
-    return dict(run=run.name, Ca=case.capsule.Ca, h_ini=getattr(case.capsule, "h_ini", None),
+    return dict(run=run.name, Ca=case.capsule.Ca,
+                h_ini=getattr(case.capsule, "h_ini", None) if meshed else None,
                 preset=s.get("preset", case.numerics.preset), degree=case.numerics.degree,
                 mesh="–" if mesh is None else f"{mesh.h_max:g}/{mesh.h_min:g}",
                 step_tol=case.numerics.step_tol, status=s.get("stop_reason") or s.get("status"),
