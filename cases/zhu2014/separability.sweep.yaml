@@ -12,5 +12,5 @@ set:
   numerics.t_end: 40.0
   output.vtk: false
 vary:
-  capsule.Ca: [0.05, 0.1, 0.2, 0.3]
+  capsule.Ca: [0.05, 0.1, 0.2]
   capsule.h_ini: [0.015, 0.05, 0.15, 0.3, 0.4, 0.5]
