@@ -64,6 +64,17 @@ def time_variants(run: Path, variants: dict, calls: int) -> dict:
     return out
 
 
+def table_head(lead: str) -> list[str]:
+    """The markdown head of a parts table: ``lead`` columns, then the total and the parts."""
+    head = f"| {lead} | s per RHS | " + " | ".join(PARTS) + " | other |"
+    return [head, "|" + "---|" * (head.count("|") - 1)]
+
+
+def part_cells(r: dict, spec: str = ".3f") -> str:
+    """The parts and "other" of a :func:`time_variants` row, as table cells."""
+    return " | ".join(f"{r['parts'][k]:{spec}}" for k in PARTS) + f" | {r['other']:{spec}}"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", type=Path, nargs="+")
@@ -78,22 +89,19 @@ def main(argv=None):
     variants = {(alpha, images): [*a.overrides, f"numerics.ggem_alpha={alpha}",
                                   f"numerics.wall_images={str(images).lower()}"]
                 for alpha in a.alpha for images in (False, True)}
-    head = ("| state | wall gap | α | images | s per RHS | " + " | ".join(PARTS)
-            + " | other |")
     lines = ["# Cost of a right-hand side with and without the near-wall images", "",
              f"Command: `OMP_NUM_THREADS=1 python benchmarks/bench_rhs_cost.py RUN_DIR ... "
              f"--calls {a.calls} --alpha {' '.join(a.alpha)}"
              f"{''.join(' --set ' + o for o in a.overrides)}`; seconds per right-hand side "
              f"(the median of {a.calls} calls, the variants called in turn), one thread.", "",
-             head, "|" + "---|" * (head.count("|") - 1)]
+             *table_head("state | wall gap | α | images")]
     for run in a.runs:
         rows = time_variants(run, variants, a.calls)
         base = rows[(a.alpha[0], False)]["total"]
         for (alpha, images), r in rows.items():
-            cells = " | ".join(f"{r['parts'][k]:.3f}" for k in PARTS)
             lines.append(f"| {run.name} t = {r['t']:.2f} | {r['gap']:.3f} | {alpha} | "
                          f"{'on' if images else 'off'} | {r['total']:.3f} "
-                         f"({r['total'] / base:.2f}×) | {cells} | {r['other']:.3f} |")
+                         f"({r['total'] / base:.2f}×) | {part_cells(r)} |")
         print("\n".join(lines[-len(rows):]), flush=True)
     lines += ["", f"(×: against α {a.alpha[0]} without images at the same state.)"]
     a.out.mkdir(parents=True, exist_ok=True)

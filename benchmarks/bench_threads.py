@@ -22,7 +22,7 @@ import os
 import platform
 from pathlib import Path
 
-from bench_rhs_cost import PARTS, time_variants
+from bench_rhs_cost import part_cells, table_head, time_variants
 
 from capsort.geometry.files import write_text
 
@@ -35,21 +35,19 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     a = ap.parse_args(argv)
     variants = {n: [f"numerics.nthreads={n}"] for n in a.threads}
-    head = "| state | wall gap | threads | s per RHS | " + " | ".join(PARTS) + " | other |"
     lines = ["# One right-hand side on one and two threads", "",
              f"Command: `python benchmarks/bench_threads.py "
              f"{' '.join(str(r) for r in a.runs)} --calls {a.calls}`; median of {a.calls} "
              f"calls; machine: {platform.machine()}, {platform.processor() or 'cpu'}, "
              f"{len(os.sched_getaffinity(0))} cores.", "",
-             head, "|" + "---|" * (head.count("|") - 1)]
+             *table_head("state | wall gap | threads")]
     for run in a.runs:
         rows = time_variants(run, variants, a.calls)
         base = rows[a.threads[0]]["total"]
         for n, r in rows.items():
-            cells = " | ".join(f"{r['parts'][k]:.4f}" for k in PARTS)
             lines.append(f"| {run.name} t = {r['t']:.2f} | {r['gap']:.3f} | {n} | "
-                         f"{r['total']:.4f} ({base / r['total']:.2f}× faster) | {cells} | "
-                         f"{r['other']:.4f} |")
+                         f"{r['total']:.4f} ({base / r['total']:.2f}× faster) | "
+                         f"{part_cells(r, '.4f')} |")
     a.out.mkdir(parents=True, exist_ok=True)
     write_text(a.out / "threads.md", "\n".join(lines) + "\n")
     print("\n".join(lines))

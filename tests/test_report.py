@@ -56,12 +56,12 @@ def test_report_command_writes_markdown_and_rejects_other_directories(tmp_path, 
     assert len(err) == 1 and "nothing" in err[0] and "neither a run" in err[0]
 
 
-@pytest.mark.parametrize("spread", [(0.015, 0.15)])
-def test_margin_sign_matches_the_exit_positions(tmp_path, spread):
-    """dy = 4 − 10 Ca + h: Ca 0.05 and 0.3 exit 2.5 − Δh apart over the spread."""
+def test_margin_sign_matches_the_exit_positions(tmp_path):
+    """dy = 4 − 10 Ca + h: over [0.015, 0.15] Ca 0.05 exits at least 2.5 − 0.135 above
+    Ca 0.3, so the margin is 2.365 − 2; the best ratio is then finite."""
     m = displacement_map(write_sweep(tmp_path / "map", failed=()))
-    (row,) = separability_table(m, [spread])
-    assert row["margin 0.05/0.3"] == pytest.approx(2.5 - (spread[1] - spread[0]) - 2.0)
+    (row,) = separability_table(m, [(0.015, 0.15)])
+    assert row["margin 0.05/0.3"] == pytest.approx(2.5 - 0.135 - 2.0, abs=1e-12)
     assert np.isfinite(row["ratio"])
 
 

@@ -93,7 +93,7 @@ def _plot_sweep(directory: Path) -> list[Path]:
     written = [outlet_dy_figure(directory / "outlet_dy.png", directory / "results.csv")]
     try:  # a sweep over Ca × h_ini with outlet displacements: its separability too
         dmap = displacement_map(directory / "results.csv")
-    except (ValueError, KeyError):
+    except ValueError:  # not a grid over Ca × h_ini (one curve, a shear sweep)
         dmap = None
     if dmap is not None and np.isfinite(dmap.dy).sum() >= 4:
         written.append(separability_figure(directory / "separability.png", dmap))

@@ -9,7 +9,6 @@ and user meshes); :mod:`.meshes` builds and caches meshes and operators.
 from __future__ import annotations
 
 from ..presets import expected_error
-from ..threads import resolve_threads
 
 __all__ = ["setup"]
 
@@ -22,5 +21,6 @@ def setup(case, out=None, progress: str = "auto"):
     else:
         from .bounded import setup as scene_setup
     sim = scene_setup(case, out, progress)
-    sim.extra_summary.update(expected_error(case), threads=resolve_threads(case.numerics.nthreads))
+    # the count the scene's set-up resolved ("auto" made a number) and ran with
+    sim.extra_summary.update(expected_error(case), threads=sim.problem.nthreads)
     return sim

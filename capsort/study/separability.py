@@ -106,10 +106,8 @@ def displacement_map(table, Ca: str = "capsule.Ca", h: str = "capsule.h_ini",
         varies too: select the rows first).
     """
     rows = as_rows(table)
-    cas = sorted({_number(r.get(Ca)) for r in rows} - {math.nan})
-    hs = sorted({_number(r.get(h)) for r in rows} - {math.nan})
-    cas = [v for v in cas if math.isfinite(v)]
-    hs = [v for v in hs if math.isfinite(v)]
+    cas, hs = ([v for v in sorted({_number(r.get(k)) for r in rows}) if math.isfinite(v)]
+               for k in (Ca, h))
     dy = np.full((len(cas), len(hs)), np.nan)
     for r in rows:
         if not _usable(r, (Ca, h, y)):
