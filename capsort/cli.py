@@ -134,6 +134,8 @@ def _report(result, out) -> int:
             dy = f"{dy:.4g}"
         extra = f", outlet_dy = {dy}" if dy is not None else ""
         print(f"{s['status']} ({s.get('stop_reason', s['status'])}{extra}): {out}/summary.json")
+        if s.get("suspect"):
+            print(f"capsort: suspect result: {s['suspect']}", file=sys.stderr)
         return EXIT_OK
     print(f"capsort: run failed: {s.get('message')}; last good state in {out}", file=sys.stderr)
     return EXIT_FAILED

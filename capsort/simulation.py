@@ -31,7 +31,7 @@ import numpy as np
 from .handlers import Handler, Series, Snapshots
 from .io.result import RunResult
 from .stepping import NumericalTrouble, StepInfo, Stepper
-from .stop_rules import StopRule
+from .stop_rules import StopRule, suspect
 
 __all__ = ["Simulation", "TimeStepping"]
 
@@ -284,6 +284,8 @@ class Simulation:
         for item in self.handlers + self.stop_rules:
             s.update(item.summary())
         s.update(self.extra_summary)
+        # finished but not resolved (a failed run's message says why it failed)
+        s["suspect"] = None if self.status == "failed" else suspect(s)
         return s
 
     def result(self) -> RunResult:

@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["StopRule", "OutletReached", "Stagnation", "SteadyState", "ShapeRunaway",
            "LeftDomain", "CapsulesOverlap", "MAX_AREA_CHANGE", "MAX_VOLUME_DRIFT",
-           "WARN_NODE_SPACING"]
+           "WARN_NODE_SPACING", "SUSPECT_VOLUME_DRIFT", "suspect"]
 
 log = logging.getLogger("capsort")
 
@@ -57,6 +57,12 @@ MAX_VOLUME_DRIFT = 0.2
 #: to 0.1 % of the volume per flow time up to a spacing of 0.9, differed by
 #: 0.4 % at 1.1 and by 7 % at 1.3 (``benchmarks/volume_flux.py --resolution``).
 WARN_NODE_SPACING = 1.0
+#: ``|V/V0 − 1|`` beyond which a run that finished is marked ``suspect`` in its
+#: summary (its answer is not resolved): the resolved device runs of the docs'
+#: tables drift by at most 0.42 %, the five collapses measured first drifted by
+#: 2 % (:meth:`ShapeRunaway._resolution`), and a Ca 0.3 capsule that reached the
+#: outlet with the obstacle 0.01 off the mid-plane had drifted 12.4 % at degree 16.
+SUSPECT_VOLUME_DRIFT = 0.02
 
 
 class StopRule:
@@ -184,7 +190,8 @@ class ShapeRunaway(StopRule):
     state (``step_area_change``, ``step_volume_drift`` in the summary) and
     warns once when the volume drifts by more than ``warn_volume`` and once
     when the membrane's node spacing exceeds ``warn_spacing``
-    (:data:`WARN_NODE_SPACING`).
+    (:data:`WARN_NODE_SPACING`), and once, loudly, when the drift passes
+    :data:`SUSPECT_VOLUME_DRIFT` (the run goes on; :func:`suspect` marks its summary).
     """
 
     failure = True
@@ -199,7 +206,7 @@ class ShapeRunaway(StopRule):
         self.warn_spacing = float(warn_spacing)
         self.area_change = 0.0
         self.volume_drift = 0.0
-        self._warned = self._warned_spacing = False
+        self._warned = self._warned_spacing = self._warned_suspect = False
 
     def check_state(self, t, surface):
         # several capsules (a capsort.system.SurfaceSet): per capsule, the worst counts
@@ -223,6 +230,11 @@ class ShapeRunaway(StopRule):
         if dv > self.warn_volume and not self._warned:
             self._warned = True
             log.warning("volume drift %.2e at t = %.3g exceeds %.0e", dv, t, self.warn_volume)
+        if dv > SUSPECT_VOLUME_DRIFT and not self._warned_suspect:
+            self._warned_suspect = True
+            log.warning("volume drift %.1f %% at t = %.3g beyond %g %%%s: this run's answer "
+                        "will not be resolved", 100 * dv, t, 100 * SUSPECT_VOLUME_DRIFT,
+                        resolution)
         if resolution and not self._warned_spacing:
             self._warned_spacing = True
             log.warning("membrane under-resolved at t = %.3g%s", t, resolution)
@@ -247,6 +259,25 @@ class ShapeRunaway(StopRule):
 
     def summary(self):
         return {"step_area_change": self.area_change, "step_volume_drift": self.volume_drift}
+
+
+def suspect(summary: dict) -> str | None:
+    """Why a run's answer is not resolved although it finished, or None.
+
+    From the summary's ``volume_drift`` (largest ``|V/V0 − 1|`` over the
+    recorded series, one value per capsule for several; it survives a resume)
+    against :data:`SUSPECT_VOLUME_DRIFT`.
+    """
+    drift = summary.get("volume_drift")
+    if drift is None:
+        return None
+    drifts = np.atleast_1d(np.asarray(drift, dtype=float))
+    k = int(np.nanargmax(drifts)) if np.any(np.isfinite(drifts)) else 0
+    if not drifts[k] > SUSPECT_VOLUME_DRIFT:
+        return None
+    which = f" of capsule {k}" if len(drifts) > 1 else ""
+    return (f"volume drift{which} {100 * drifts[k]:.1f} % beyond {100 * SUSPECT_VOLUME_DRIFT:g} %: "
+            "the shape outgrew its resolution (raise numerics.degree or the preset)")
 
 
 class LeftDomain(StopRule):

@@ -176,3 +176,18 @@ def test_device_mesh_refines_the_obstacle_only_where_h_min_is_coarser():
     with pytest.raises(CaseError, match=r"scene\.mesh\.h_obstacle"):
         load_case({"scene": {"kind": "device"}},
                   ["scene.mesh.h_min=0.25", "scene.mesh.h_obstacle=0.25"])
+
+
+def test_a_suspect_run_exits_0_and_says_why_on_stderr(capsys):
+    """A finished but unresolved run is not a failure (exit 0), and not silent either."""
+    from types import SimpleNamespace
+
+    from capsort.cli import _report
+
+    s = dict(status="done", stop_reason="outlet", outlet_dy=0.61,
+             suspect="volume drift 12.4 % beyond 2 %: the shape outgrew its resolution")
+    assert _report(SimpleNamespace(summary=s), "runs/x") == 0
+    out, err = capsys.readouterr()
+    assert "outlet_dy = 0.61" in out and "suspect result: volume drift 12.4 %" in err
+    assert _report(SimpleNamespace(summary={**s, "suspect": None}), "runs/x") == 0
+    assert "suspect" not in capsys.readouterr().err

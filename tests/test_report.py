@@ -129,3 +129,20 @@ def test_sweep_report_shows_each_capsule_of_a_pair(tmp_path):
     text = sweep_markdown(d)
     assert "| lone | done | 2.7350 | 0.0099 | 10 |" in text
     assert "| pair | done | 2.7762, 0.8521 | – | 20 |" in text
+
+
+def test_suspect_points_are_flagged_and_kept_out_of_the_map(tmp_path):
+    """A finished point whose run lost its volume (``suspect``) shows as such, is listed
+    with the reason, and its outlet_dy does not enter the displacement map."""
+    d = write_sweep(tmp_path / "map", failed=())
+    lines = (d / "results.csv").read_text().splitlines()
+    lines[0] += ",suspect"
+    lines[1:] = [ln + ("," + "volume drift 12.4 % beyond 2 %" if ln.startswith("Ca=0.3_h=0.3,")
+                       else ",") for ln in lines[1:]]
+    (d / "results.csv").write_text("\n".join(lines) + "\n")
+    text = sweep_markdown(d)
+    assert "| done (suspect) |" in text and text.count("(suspect)") == 1
+    assert "- Ca=0.3_h=0.3: volume drift 12.4 % beyond 2 %" in text
+    dmap = displacement_map(d)
+    i, j = list(dmap.Ca).index(0.3), list(dmap.h).index(0.3)
+    assert np.isnan(dmap.dy[i, j]) and np.isfinite(dmap.dy[0, 0])

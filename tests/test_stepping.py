@@ -192,6 +192,33 @@ def test_shape_rule_warns_once_when_the_membrane_outgrows_its_degree(caplog):
     assert "under-resolved" in caplog.text and "degree 12" in caplog.text
 
 
+def test_a_finished_run_that_lost_its_volume_is_suspect(caplog):
+    """A run may finish with its volume off by more than the resolved runs ever drift
+    (≤ 0.42 %): beyond ``SUSPECT_VOLUME_DRIFT`` its summary says why, naming the capsule
+    of several, and the shape rule warns once as it happens."""
+    from types import SimpleNamespace
+
+    from capsort.stop_rules import SUSPECT_VOLUME_DRIFT, ShapeRunaway, suspect
+
+    assert suspect({"volume_drift": 0.5 * SUSPECT_VOLUME_DRIFT}) is None
+    assert suspect({}) is None  # a summary without the series (nothing recorded)
+    one = suspect({"volume_drift": 0.124})
+    assert "12.4 %" in one and "numerics.degree" in one and "capsule" not in one
+    assert "capsule 1" in suspect({"volume_drift": [0.001, 1.5 * SUSPECT_VOLUME_DRIFT]})
+
+    def surface(volume):
+        return SimpleNamespace(area=lambda: 4.0, volume=lambda: volume, p=12,
+                               node_spacing=lambda: 0.5)
+
+    rule = ShapeRunaway(area0=4.0, volume0=2.0, warn_volume=1.0)  # the suspect warning only
+    with caplog.at_level("WARNING"):
+        rule.check_state(1.0, surface(2.0 * (1 + 0.9 * SUSPECT_VOLUME_DRIFT)))
+        assert not caplog.records
+        rule.check_state(2.0, surface(2.0 * (1 + 1.2 * SUSPECT_VOLUME_DRIFT)))
+        rule.check_state(3.0, surface(2.0 * (1 + 1.5 * SUSPECT_VOLUME_DRIFT)))
+    assert len(caplog.records) == 1 and "not be resolved" in caplog.text
+
+
 def _multirate_problem(k, c):
     """y' = -k (y - sin t) + c y, the second term the "slow" part held by multirate stages.
 

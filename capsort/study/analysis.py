@@ -182,8 +182,8 @@ def _number(v) -> float:
 
 
 def _usable(row: dict, keys) -> bool:
-    """A finished row with finite values for ``keys``."""
-    ok = row.get("status", "done") in FINISHED
+    """A finished row, not ``suspect`` (unresolved), with finite values for ``keys``."""
+    ok = row.get("status", "done") in FINISHED and not row.get("suspect")
     return ok and all(math.isfinite(_number(row.get(k))) for k in keys)
 
 

@@ -80,7 +80,8 @@ def run_row(run: Path, stations=()) -> dict:
                           for x in stations},
                 wall_s=wall, steps=s.get("steps"), rhs=n, split=split,
                 closest=s.get("min_wall_distance"), area=s.get("max_area_change"),
-                volume_drift=s.get("volume_drift"), message=s.get("message"), stages=stages)
+                volume_drift=s.get("volume_drift"), message=s.get("message"),
+                suspect=s.get("suspect"), stages=stages)
 
 
 def _fmt(v, spec: str, nan: str = "–") -> str:
@@ -92,6 +93,11 @@ def _fmt(v, spec: str, nan: str = "–") -> str:
         text = str(v)
         return text if len(text) <= 40 else text[:37] + "…"
     return nan if isinstance(v, float) and v != v else format(v, spec)
+
+
+def _status(row: dict) -> str:
+    """The status cell: the word, and "(suspect)" for an unresolved finished run."""
+    return f"{row.get('status')}{' (suspect)' if row.get('suspect') else ''}"
 
 
 def _table(head, rows) -> list[str]:
@@ -108,7 +114,7 @@ def runs_markdown(rows, stations=()) -> str:
     cells = []
     for r in rows:
         c = [r["run"], _fmt(r["Ca"], "g"), _fmt(r["h_ini"], "g"), str(r["preset"]),
-             str(r["degree"]), r["mesh"], str(r["status"]), _fmt(r["outlet_dy"], ".4f"),
+             str(r["degree"]), r["mesh"], _status(r), _fmt(r["outlet_dy"], ".4f"),
              _fmt(r["expected_error"], ".2%")]
         c += [_fmt(r["stations"][x], ".3f") for x in stations]
         c += [_fmt(r["taylor_D"], ".4f"), _fmt(r["closest"], ".3f"), _fmt(r["area"], ".2f"),
@@ -120,6 +126,7 @@ def runs_markdown(rows, stations=()) -> str:
     lines = _table(head, cells)
     notes = [f"- {r['run']}: {r['message']}" for r in rows
              if r["status"] not in _ARRIVED and r["message"]]
+    notes += [f"- {r['run']} (suspect): {r['suspect']}" for r in rows if r.get("suspect")]
     return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
 
 
@@ -148,7 +155,7 @@ def sweep_markdown(directory: Path, spreads=None) -> str:
     rows = read_table(directory)
     varied = list(meta.get("varied", []))
     head = ["name", *varied, "status", "outlet_dy", "taylor_D", "wall s"]
-    cells = [[str(r.get("name")), *(_fmt(r.get(k), "g") for k in varied), str(r.get("status")),
+    cells = [[str(r.get("name")), *(_fmt(r.get(k), "g") for k in varied), _status(r),
               _fmt(row_value(r, "outlet_dy"), ".4f"), _fmt(row_value(r, "taylor_D"), ".4f"),
               _fmt(r.get("wall_time_s"), ".0f")] for r in rows]
     done = [r for r in rows if r.get("status") in FINISHED]
@@ -167,6 +174,10 @@ def sweep_markdown(directory: Path, spreads=None) -> str:
     if failed:
         lines += ["", "Failed points:"]
         lines += [f"- {r.get('name')}: {r.get('message') or r.get('status')}" for r in failed]
+    suspects = [r for r in done if r.get("suspect")]
+    if suspects:
+        lines += ["", "Suspect points (finished, not resolved):"]
+        lines += [f"- {r.get('name')}: {r['suspect']}" for r in suspects]
     try:
         dmap = displacement_map(rows)
     except ValueError:
