@@ -248,6 +248,7 @@ class Checkpoints(Handler):
         dt_next = sim.info.dt_next if sim.info is not None else sim.stepper.dt
         write_checkpoint(self.directory, dict(
             t=sim.t, state=sim.state, dt_next=dt_next, steps=sim.steps,
+            stepper=sim.stepper.memory() if sim.stepper is not None else {},
             wall_time_s=sim.wall_time, problem=sim.problem.state(),
             handlers={h.name: h.state() for h in sim.handlers if h.state()}))
         self.written += 1

@@ -120,6 +120,7 @@ class Simulation:
         self._start_state = problem.initial_state()
         self._start_t = 0.0
         self._start_dt = stepping.dt
+        self._start_memory = None  # the step controller's (a checkpoint's)
 
     # ------------------------------------------------------------------ set-up
     def add(self, item) -> Simulation:
@@ -141,6 +142,7 @@ class Simulation:
         self._start_state = np.asarray(checkpoint["state"])
         self._start_t = float(checkpoint["t"])
         self._start_dt = float(checkpoint["dt_next"])
+        self._start_memory = checkpoint.get("stepper")
         self.steps_before = int(checkpoint["steps"])
         self.wall_before = float(checkpoint["wall_time_s"])
         degree = int(checkpoint.get("problem", {}).get("degree", self.problem.p))
@@ -165,7 +167,8 @@ class Simulation:
             prob.rhs, self._start_state, self._start_t, method=s.scheme, dt=self._start_dt,
             dt_max=s.dt_max, rtol=s.rtol, atol=s.atol, post_step=prob.post_step,
             check=check, spectral_radius=prob.spectral_radius if s.scheme == "rkc2" else None,
-            adaptive=s.adaptive, t_end=s.t_end, multirate=getattr(prob, "multirate", None))
+            adaptive=s.adaptive, t_end=s.t_end, multirate=getattr(prob, "multirate", None),
+            memory=self._start_memory)
 
     # ------------------------------------------------------------------ state
     @property
@@ -218,7 +221,7 @@ class Simulation:
         self.problem.restore(old.state())
         self._start_state, self._start_t = state, self.t
         if stepper is not None:
-            self._start_dt = stepper.dt
+            self._start_dt, self._start_memory = stepper.dt, stepper.memory()
             self.steps_before += stepper.steps
             self.rhs_before += stepper.n_rhs
             self.rejected_before += stepper.rejected

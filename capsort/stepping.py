@@ -140,7 +140,8 @@ class Stepper:
                  dt_rule=None, dt_max: float = math.inf, dt_min: float = 1e-10,
                  rtol: float = 1e-4, atol: float = 1e-6, max_steps: int = 10_000_000,
                  post_step=None, check=None, spectral_radius=None,
-                 adaptive: bool | None = None, t_end: float | None = None, multirate=None):
+                 adaptive: bool | None = None, t_end: float | None = None, multirate=None,
+                 memory: dict | None = None):
         if method not in ("bs23", "rk3", "rk4", "rkc2"):
             raise ValueError(f"unknown method {method!r} (bs23 | rk3 | rk4 | rkc2)")
         adaptive = (method == "bs23") if adaptive is None else bool(adaptive)
@@ -167,8 +168,19 @@ class Stepper:
         # multirate: the slow parts solved with _k1 and at the previous step's start,
         # ((t, part), ...) newest first; what the inner stages hold
         self._anchors: tuple = ()
+        # the step controller's memory (:meth:`memory`): the last accepted step's error
+        # and size, and whether a trial was rejected since
+        memory = memory or {}
+        self._err_prev = memory.get("err_prev")
+        self._h_prev = memory.get("h_prev")
+        self._after_reject = bool(memory.get("after_reject", False))
         if check is not None:
             check(self.t, self.y)
+
+    def memory(self) -> dict:
+        """What the step controller remembers (for a checkpoint; ``memory=`` restores it)."""
+        return {k: v for k, v in (("err_prev", self._err_prev), ("h_prev", self._h_prev),
+                                  ("after_reject", self._after_reject)) if v is not None}
 
     def _anchor_rhs(self, tt, yy):
         """A right-hand side that solves the slow part too: ``(f, anchor)``."""
@@ -277,12 +289,15 @@ class Stepper:
                 fac = 0.9 * err_norm ** (-1.0 / 3.0) if err_norm > 0 else 5.0
                 if err_norm > 1.0:
                     self.rejected += 1
+                    self._after_reject = True
                     self.dt = h * max(0.2, fac)
                     if self.dt < self.dt_min:
                         raise NumericalTrouble(f"step size collapsed below {self.dt_min:g}", t,
                                                y)
                     continue
-                self.dt = min(h * min(5.0, max(0.2, fac)), self.dt_max)
+                self.dt = min(h * _growth(fac, err_norm, h, self._err_prev, self._h_prev,
+                                          self._after_reject), self.dt_max)
+                self._err_prev, self._h_prev, self._after_reject = err_norm, h, False
             break
         if not _finite(y_new):
             raise NumericalTrouble("non-finite state", t, y)
@@ -303,6 +318,24 @@ class Stepper:
         self.history.append(h)
         return StepInfo(step=self.steps, dt=h, n_rhs=self.n_rhs, rejected=self.rejected,
                         error=err_norm, dt_next=self.dt)
+
+
+def _growth(fac: float, err: float, h: float, err_prev: float | None, h_prev: float | None,
+            after_reject: bool) -> float:
+    """Factor of the next step after an accepted one of size ``h`` and error ``err`` (≤ 1).
+
+    ``fac`` is the elementary ``0.9 err^(-1/3)``.  With the previous accepted
+    step's error and size, the predictive controller of Gustafsson (1994), the
+    one of RKC (Sommeijer, Shampine & Verwer 1997), bounds it by
+    ``fac (h / h_prev) (err_prev / err)^(1/3)``: a growing error slows the growth
+    before it forces a rejection.  After a rejected trial the step does not grow
+    (Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.4).  Within [0.2, 5].
+    """
+    if err_prev is not None and h_prev and err > 0.0:
+        fac = min(fac, fac * (h / h_prev) * (max(err_prev, 1e-10) / err) ** (1.0 / 3.0))
+    if after_reject:
+        fac = min(fac, 1.0)
+    return min(5.0, max(0.2, fac))
 
 
 def integrate(

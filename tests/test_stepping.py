@@ -192,6 +192,42 @@ def test_shape_rule_warns_once_when_the_membrane_outgrows_its_degree(caplog):
     assert "under-resolved" in caplog.text and "degree 12" in caplog.text
 
 
+def test_step_controller_slows_a_growing_error_and_does_not_grow_after_a_rejection():
+    """The predictive controller (Gustafsson 1994, RKC's): an error that grew since the
+    last step cuts the growth the elementary 0.9 err^(-1/3) proposes, one that fell does
+    not raise it; right after a rejection the step does not grow; the bounds hold."""
+    from capsort.stepping import _growth
+
+    basic = 0.9 * 0.1 ** (-1.0 / 3.0)  # 1.94 at err 0.1
+    assert _growth(basic, 0.1, 1.0, None, None, False) == pytest.approx(basic)
+    rising = _growth(basic, 0.1, 1.0, 0.0125, 1.0, False)  # the error grew 8x at the same h
+    assert rising == pytest.approx(basic / 2.0)
+    assert _growth(basic, 0.1, 1.0, 0.8, 1.0, False) == pytest.approx(basic)
+    assert _growth(basic, 0.1, 1.0, None, None, True) == 1.0
+    assert _growth(0.9 * 1e-9 ** (-1.0 / 3.0), 1e-9, 1.0, None, None, False) == 5.0
+    assert _growth(0.9, 0.999, 1.0, 1e-6, 1.0, False) == 0.2
+
+
+def test_a_stepper_restored_from_its_memory_steps_as_the_one_that_went_on():
+    """The controller's memory goes into a checkpoint: a stepper rebuilt from the state,
+    the proposed step and :meth:`Stepper.memory` takes the same steps as the original."""
+    def rhs(t, y):  # stiff: BS23 at its stability limit, where the controller's memory acts
+        return -2000.0 * (y - np.sin(t))
+
+    def stepper(*args, **kw):
+        return Stepper(rhs, *args, method="bs23", rtol=1e-3, atol=1e-6, **kw)
+
+    a = stepper(np.array([0.3]), 0.0)
+    for _ in range(19):
+        a.step()
+    b = stepper(a.y, a.t, dt=a.dt, memory=a.memory())
+    forgetful = stepper(a.y, a.t, dt=a.dt)
+    for _ in range(40):
+        a.step(), b.step(), forgetful.step()
+    assert a.t == b.t and np.array_equal(a.y, b.y)
+    assert forgetful.t != a.t  # the memory matters here (else this test could not fail)
+
+
 def test_a_finished_run_that_lost_its_volume_is_suspect(caplog):
     """A run may finish with its volume off by more than the resolved runs ever drift
     (≤ 0.42 %): beyond ``SUSPECT_VOLUME_DRIFT`` its summary says why, naming the capsule
