@@ -28,6 +28,12 @@ Schemes (``method``):
   per step (``F_{n+1}``, reused as the next step's first stage when no
   ``post_step`` changes the state).
 
+Step control (the adaptive schemes): the error norm is ``max |err| / (atol + rtol
+max |y|)``; a step with a norm above 1 is retried at ``max(0.2, 0.9 err^(-1/3))`` times
+its size; after an accepted one the next step follows the predictive controller of
+Gustafsson (1994), as in RKC (:func:`_growth`), and does not grow right after a
+rejection.  What the controller remembers is part of a checkpoint (:meth:`Stepper.memory`).
+
 Hooks:
 
 * ``post_step(t, y) -> y`` — applied to every accepted state (e.g. the volume
