@@ -266,18 +266,25 @@ def suspect(summary: dict) -> str | None:
 
     From the summary's ``volume_drift`` (largest ``|V/V0 − 1|`` over the
     recorded series, one value per capsule for several; it survives a resume)
-    against :data:`SUSPECT_VOLUME_DRIFT`.
+    and, with ``numerics.volume_correction``, ``volume_restored`` (the volume it
+    put back over the run, a fraction of V0: a drift hidden), each against
+    :data:`SUSPECT_VOLUME_DRIFT`.
     """
-    drift = summary.get("volume_drift")
-    if drift is None:
+    reasons = []
+    for key, what in (("volume_drift", "volume drift"),
+                      ("volume_restored", "volume put back by the correction")):
+        value = summary.get(key)
+        if value is None:
+            continue
+        values = np.atleast_1d(np.asarray(value, dtype=float))
+        k = int(np.nanargmax(values)) if np.any(np.isfinite(values)) else 0
+        if values[k] > SUSPECT_VOLUME_DRIFT:
+            which = f" of capsule {k}" if len(values) > 1 else ""
+            reasons.append(f"{what}{which} {100 * values[k]:.1f} %")
+    if not reasons:
         return None
-    drifts = np.atleast_1d(np.asarray(drift, dtype=float))
-    k = int(np.nanargmax(drifts)) if np.any(np.isfinite(drifts)) else 0
-    if not drifts[k] > SUSPECT_VOLUME_DRIFT:
-        return None
-    which = f" of capsule {k}" if len(drifts) > 1 else ""
-    return (f"volume drift{which} {100 * drifts[k]:.1f} % beyond {100 * SUSPECT_VOLUME_DRIFT:g} %: "
-            "the shape outgrew its resolution (raise numerics.degree or the preset)")
+    return (f"{' and '.join(reasons)} beyond {100 * SUSPECT_VOLUME_DRIFT:g} %: the shape "
+            "outgrew its resolution (raise numerics.degree or the preset)")
 
 
 class LeftDomain(StopRule):

@@ -241,6 +241,8 @@ def test_a_finished_run_that_lost_its_volume_is_suspect(caplog):
     one = suspect({"volume_drift": 0.124})
     assert "12.4 %" in one and "numerics.degree" in one and "capsule" not in one
     assert "capsule 1" in suspect({"volume_drift": [0.001, 1.5 * SUSPECT_VOLUME_DRIFT]})
+    hidden = suspect({"volume_drift": 1e-4, "volume_restored": 0.137})  # the correction's
+    assert "put back by the correction 13.7 %" in hidden and "drift" not in hidden.split(":")[0]
 
     def surface(volume):
         return SimpleNamespace(area=lambda: 4.0, volume=lambda: volume, p=12,
