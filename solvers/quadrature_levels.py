@@ -20,7 +20,7 @@ from capsort.geometry.surface import SphericalGrid
 
 from .ggem.walls import blend_weight
 
-__all__ = ["level_weight", "child_nodes"]
+__all__ = ["level_weight", "child_nodes", "node_spacing"]
 
 
 def level_weight(h, finest_h, coarser_finest_h, finest: bool) -> np.ndarray:
@@ -74,3 +74,22 @@ def child_nodes(p: int, q: int, parents: np.ndarray) -> np.ndarray:
         np.arange(P)[None, None, :] < n_f[:, None, None])
     flat = rr * nphi_q + np.mod(ff, nphi_q)
     return np.unique(flat[ok])
+
+
+def node_spacing(points: np.ndarray, q: int) -> np.ndarray:
+    """Each node's largest distance to its four grid neighbours (units of ``points``).
+
+    ``points`` (``(ntheta·nphi, 3)``, ring-major) are the nodes of the whole
+    degree-``q`` grid on a surface; the neighbours are the adjacent azimuths
+    (wrapping round 2π) and rings.  A child of a node (:func:`child_nodes`) lies
+    within half a cell of it in each direction, so within ``0.71×`` this
+    distance; on a stretched membrane it is the stretch times ``π/q``.
+    """
+    g = SphericalGrid(q)
+    x = np.asarray(points, dtype=float).reshape(g.ntheta, g.nphi, 3)
+    along = np.linalg.norm(np.roll(x, -1, axis=1) - x, axis=2)
+    out = np.maximum(along, np.roll(along, 1, axis=1))
+    across = np.linalg.norm(x[1:] - x[:-1], axis=2)
+    out[1:] = np.maximum(out[1:], across)
+    out[:-1] = np.maximum(out[:-1], across)
+    return out.ravel()

@@ -476,6 +476,49 @@ def test_near_wall_images_are_solenoidal(wall_box):
     assert abs(un.sum()) < 1e-4 * np.abs(un).sum(), (un.sum(), np.abs(un).sum())
 
 
+@pytest.mark.parametrize("stretch", [(1.0, 1.0, 1.0), (3.0, 1.4, 0.35)])
+def test_near_wall_levels_miss_no_weighted_node_of_a_stretched_membrane(wall_box, stretch):
+    """The near-wall levels synthesise only the children of nodes within reach of a wall;
+    the set must still be every node of every level with a nonzero weight, as the
+    whole grids of the levels give it.  A sphere and a pancake (axes 3, 1.4, 0.35: its
+    nodes up to 3× the sphere's spacing apart, as on a capsule spread over the obstacle)
+    0.03 above the floor, four levels (degree 20 to 160).  The reach is the weight's
+    support plus the parent cell's size measured on the membrane (without the size the
+    sphere loses nodes).  Exact: the same nodes, the same weighted forces."""
+    from capsort.geometry.surface import ellipsoid
+    from capsort.solvers.ggem.surface import SurfaceGGEM
+    from capsort.solvers.quadrature_levels import level_weight
+    from capsort.solvers.single_layer import SingleLayer
+
+    op, h, patches = wall_box
+    alpha = default_alpha(h)
+    solver = GGEMSolver(op, alpha, 3.0 / alpha, images=WallImages(patches, h_max=3.0 * h))
+    p = 10
+    flow = SurfaceGGEM(solver, SingleLayer(p), max_degree=160)
+    surf = ellipsoid(p, stretch, None, (0.1, -0.05, 0.03 + stretch[2]))
+    th, ph = surf.sgrid.theta_grid(), surf.sgrid.phi_grid()
+    traction = np.broadcast_to(np.stack([np.cos(th) * np.sin(ph), np.sin(th) + 0.3,
+                                         np.cos(2 * th) - 1.0]),
+                               (3,) + surf.grid.shape[1:]).copy()
+    near = flow.sources(surf, traction, flow.source_degree)
+    fine = flow.contact_sources(surf, traction, near)
+    assert fine is not None and flow.fine_degrees[-1] == 160
+    levels = flow.contact_levels
+    heights = [np.pi / (flow.contact_spacing * q) for q in levels]
+    ref_Y, ref_F = [], []
+    for k, q in enumerate(levels):
+        Y, w, f = surf.quadrature(q, traction)
+        d = solver.images.walls.query(Y)[0]
+        weight = level_weight(d, heights[k], heights[k - 1] if k else None, k == len(levels) - 1)
+        keep = weight > 0.0
+        ref_Y.append(Y[keep])
+        ref_F.append(f.T[keep] * (w * weight)[keep, None])
+    ref_Y, ref_F = np.vstack(ref_Y), np.vstack(ref_F)
+    assert len(fine.points) == len(ref_Y)
+    np.testing.assert_allclose(fine.points, ref_Y, atol=1e-12)
+    np.testing.assert_allclose(fine.forces, ref_F, atol=1e-12 * np.abs(ref_F).max())
+
+
 @pytest.mark.parametrize("p", [20, 24])
 def test_child_nodes_partition_the_finer_grid_by_nearest_parent(p):
     """Every node of the degree-2p grid has exactly one parent among the degree-p nodes

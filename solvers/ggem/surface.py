@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..capsule_pairs import pair_velocities
-from ..quadrature_levels import child_nodes, level_weight
+from ..quadrature_levels import child_nodes, level_weight, node_spacing
 from ..surface_flow import SurfaceVelocity
 from .hybrid import PointForces
 from .kernels import global_free_velocity
@@ -235,29 +235,37 @@ class SurfaceGGEM:
             return None
         levels = self.contact_levels
         heights = [np.pi / (self.contact_spacing * q) for q in levels]  # H_k: finest h served
-        # parents of level k + 1: the level-k nodes within reach[k + 1] of a wall
-        reach = [np.inf] + [4.0 * heights[k] + 3.0 * np.pi / levels[k - 1]
-                            for k in range(1, len(levels))]
-        # How far each level's distances are used (farther: inf, the search pruned):
-        # level 0 for its own weight (up to 2 H_0) and its children's reach; a finer
-        # level k's weight vanishes beyond 2 H_{k-1}.
-        used = [max(2.0 * heights[k] if k == 0 else 2.0 * heights[k - 1],
-                    reach[k + 1] if k + 1 < len(levels) else 0.0) for k in range(len(levels))]
-        d = images.walls.query(near.points, used[0])[0]
-        if len(levels) == 1 or float(np.min(d)) >= 2.0 * heights[0]:
+        # Level k + 1 has weight at heights below 2 H_k; a child lies within half a
+        # parent cell of its parent in each direction (under 0.71× the cell's size,
+        # node_spacing) and the height is 1-Lipschitz, so its parents are the level-k
+        # nodes below 2 H_k + that size.  The size is measured on the membrane (the
+        # stretch times π/q), per node on the 2p grid and below as the largest of
+        # the 2p parents' scaled by the level's degree.
+        cell = node_spacing(near.points, levels[0])
+        deeper = len(levels) > 1
+        d = images.walls.query(near.points, 2.0 * heights[0] + (cell if deeper else 0.0))[0]
+        if not deeper or float(np.min(d)) >= 2.0 * heights[0]:
             return None  # the 2p grid alone is fine enough for every source
         Y, F, planes = [], [], []
         points, forces = near.points, near.forces
         index = np.arange(len(points))  # the level's nodes (flat indices into its grid)
         for k, q in enumerate(levels):
             if k > 0:
-                parents = index[d < reach[k]]
+                if k == 1:
+                    parents = index[d < 2.0 * heights[0] + cell]
+                    size = float(cell[parents].max()) * levels[0] if parents.size else 0.0
+                else:
+                    parents = index[d < 2.0 * heights[k - 1] + size / levels[k - 1]]
                 if parents.size == 0:
                     break
                 index = child_nodes(levels[k - 1], q, parents)
                 points, w, f = surf.quadrature(q, traction, nodes=index)
                 forces = f.T * w[:, None]
-                d = images.walls.query(points, used[k])[0]
+                # distances wanted up to the weight's support and the next parents' reach
+                used = 2.0 * heights[k - 1]
+                if k + 1 < len(levels):
+                    used = max(used, 2.0 * heights[k] + size / q)
+                d = images.walls.query(points, used)[0]
             finest = k == len(levels) - 1
             weight = level_weight(d, heights[k], heights[k - 1] if k else None, finest)
             keep = np.flatnonzero(weight > 0.0)
