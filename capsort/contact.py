@@ -18,7 +18,30 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import minimize
 
-__all__ = ["WallRepulsion", "ContactLimiter", "solve_lcp"]
+__all__ = ["WallRepulsion", "ContactLimiter", "solve_lcp", "BARRIER_RANGE", "barrier_range"]
+
+#: The barrier's range by the membrane's degree (``numerics.wall_repulsion_range:
+#: auto``): ``(lowest degree, range in a)``, the last match.  Below degree 16 the
+#: membrane's nodes cannot form the lubrication film at the obstacle's sharp rear
+#: edge and the barrier sets the gap there (closest approach 0.55 × the range at
+#: degree 10, the stiff capsule's outlet_dy −2.5 % per halving); from degree 16 the
+#: flow holds the stiff capsule 0.028 off the edge by itself (the same outlet_dy to
+#: 0.005 % with the barrier at 0.015 and off) and a range of 0.06 lifted it to 0.039
+#: and its outlet_dy by +0.57 %, while a Ca 0.2 capsule, which without any barrier
+#: put a node through the wall, moved by −0.10 % from 0.03 to 0.015
+#: (docs/reproduction.md, "The barrier").
+BARRIER_RANGE = ((0, 0.06), (16, 0.03))
+
+
+def barrier_range(degree: int, value="auto") -> float:
+    """The barrier's range ``d0`` (units ``a``) for a membrane of ``degree``.
+
+    ``value`` is ``numerics.wall_repulsion_range``: a number is returned as
+    given, ``"auto"`` picks from :data:`BARRIER_RANGE`.
+    """
+    if value != "auto":
+        return float(value)
+    return next(r for p, r in reversed(BARRIER_RANGE) if degree >= p)
 
 
 class WallRepulsion:

@@ -379,6 +379,26 @@ def test_repulsion_without_the_limiter():
     assert force_only.contact is None and force_only.repulsion is not None
 
 
+def test_barrier_range_follows_the_degree():
+    """``numerics.wall_repulsion_range: auto`` (the default) gives the barrier and the
+    limiter 0.06 below degree 16 and 0.03 from 16, where the flow itself holds a stiff
+    capsule off the obstacle's edge (capsort.contact.BARRIER_RANGE); a number is taken as
+    given, and the summary's ``barrier_range`` is the range used."""
+    from capsort.contact import barrier_range
+    from capsort.scenes.bounded import setup
+
+    assert barrier_range(10) == 0.06 and barrier_range(15) == 0.06
+    assert barrier_range(16) == 0.03 and barrier_range(18) == 0.03
+    assert barrier_range(18, 0.01) == 0.01
+    sim = setup(case_with(numerics__wall_repulsion=100.0), progress="none")
+    assert sim.problem.repulsion.d0 == 0.06 and sim.problem.contact.d0 == 0.06  # degree 8
+    assert sim.extra_summary["barrier_range"] == 0.06
+    given = setup(case_with(numerics__wall_repulsion_range=0.02), progress="none")
+    assert given.problem.repulsion.d0 == 0.02 and given.problem.contact.d0 == 0.02
+    off = setup(case_with(numerics__wall_repulsion=0.0), progress="none")
+    assert off.problem.repulsion is None and off.extra_summary["barrier_range"] is None
+
+
 def test_degree_raised_mid_run_goes_on_on_the_same_surface(tmp_path):
     """``numerics.max_degree``: a run whose degree is raised (8 -> 12, forced at the first
     step here by a zero spacing threshold) goes on from the same surface, resampled with

@@ -215,9 +215,10 @@ class Numerics(_Section):
     ggem_local_alpha: bool = True
     solver: Literal["auto", "minres", "direct"] = "auto"
     # the last-resort barrier: a short-range wall repulsion (strength; 0: off) and its range
-    # d0 (a), inside which the near-wall treatment leaves the gap to it
+    # d0 (a), inside which the near-wall treatment leaves the gap to it; "auto": by the
+    # membrane's degree, 0.06 below 16 and 0.03 from 16 (capsort.contact.barrier_range)
     wall_repulsion: NonNegative = 100.0
-    wall_repulsion_range: Positive = 0.06
+    wall_repulsion_range: Positive | Literal["auto"] = "auto"
     # with the repulsion, the kinematic limiter of the projected velocity (its pushes'
     # flux returned as a uniform normal velocity elsewhere: it keeps the volume)
     contact_limiter: bool = True

@@ -30,7 +30,7 @@ from capsort.solvers.ggem.walls import WallImages
 from capsort.solvers.single_layer import SingleLayer
 
 from ..capsule import CapsuleProblem, reference_shape
-from ..contact import ContactLimiter, WallRepulsion
+from ..contact import ContactLimiter, WallRepulsion, barrier_range
 from ..handlers import Checkpoints, DegreeAdaptation, Handler, ProgressReport, Series, Snapshots
 from ..io.case import CaseError, default_outlet_station, release_point
 from ..membrane import Membrane
@@ -143,10 +143,10 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
         ref = reference_shape(c.shape, degree, c.aspect_ratio, c.axis, center)
         repulsion = contact = None
         if nm.wall_repulsion > 0:
-            repulsion = WallRepulsion(walls, c.Ca, nm.wall_repulsion, nm.wall_repulsion_range)
+            d0 = barrier_range(degree, nm.wall_repulsion_range)
+            repulsion = WallRepulsion(walls, c.Ca, nm.wall_repulsion, d0)
             if nm.contact_limiter:
-                contact = ContactLimiter(walls, nm.wall_repulsion_range, ref.sgrid,
-                                         nm.nthreads)
+                contact = ContactLimiter(walls, d0, ref.sgrid, nm.nthreads)
         upsample = None if nm.upsample is None else round(nm.upsample * degree / nm.degree)
         membrane = Membrane(ref, law=c.law, Cb=c.Cb, bending_law=c.bending_law,
                             skalak_C=c.skalak_C, prestress=c.prestress, upsample=upsample,
@@ -196,6 +196,8 @@ def setup(case, out=None, progress: str = "auto") -> Simulation:
     if several:
         sim.add(CapsulesOverlap())
     sim.extra_summary.update(scene=scene.kind, fe_unknowns=int(op.n_u + op.n_p),
-                             ggem_alpha=alpha, ggem_cutoff=cutoff, ggem_edge_length=h)
+                             ggem_alpha=alpha, ggem_cutoff=cutoff, ggem_edge_length=h,
+                             barrier_range=(barrier_range(nm.degree, nm.wall_repulsion_range)
+                                            if nm.wall_repulsion > 0 else None))
     sim.setup_s = time.perf_counter() - t0
     return sim
