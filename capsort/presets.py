@@ -64,7 +64,10 @@ STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 #: limit's own uncertainty and the shifts a finer mesh (1.2/0.35) and a halved step
 #: make (−0.13 %, −0.15 %); the errors themselves are −3.0 / −1.8 % (draft),
 #: −0.17 / −0.01 % (standard), −0.13 / −0.06 % (fine).  Shear: the largest |error| of
-#: the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16.
+#: the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16.  The device runs
+#: had the wall barrier at range 0.06 at every degree; since 2026-12-25 it is 0.03 from
+#: degree 16 (capsort.contact.BARRIER_RANGE), which drops a bias of 0.6-1.1 % that was
+#: in the reference too (docs/reproduction.md, "The barrier at the standard preset").
 EXPECTED_ERROR = {
     "device": {"draft": 0.035, "standard": 0.006, "fine": 0.0055},
     "shear": {"draft": 0.00035, "standard": 0.00011, "fine": 0.00007},
