@@ -64,12 +64,17 @@ STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 #: limit's own uncertainty and the shifts a finer mesh (1.2/0.35) and a halved step
 #: make (−0.13 %, −0.15 %); the errors themselves are −3.0 / −1.8 % (draft),
 #: −0.17 / −0.01 % (standard), −0.13 / −0.06 % (fine).  Shear: the largest |error| of
-#: the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16.  The device runs
-#: had the wall barrier at range 0.06 at every degree; since 2026-12-25 it is 0.03 from
-#: degree 16 (capsort.contact.BARRIER_RANGE), which drops a bias of 0.6-1.1 % that was
-#: in the reference too (docs/reproduction.md, "The barrier at the standard preset").
+#: the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16.  Those device runs
+#: had the wall barrier at range 0.06 at every degree, which set the gap at the rear edge
+#: and hid the degree error there; since 2026-12-25 it is 0.03 from degree 16
+#: (capsort.contact.BARRIER_RANGE), and remeasured so (the cases' linear law, degrees 14,
+#: 16, 18: stiff 2.3448, 2.3733, 2.3681; Ca 0.2 0.9369, 0.9430, 0.9366, not geometric, so
+#: the limit is degree 18's with |y18 - y16| as its uncertainty) standard's bound is
+#: 0.69 % + 0.69 % + 0.28 % (Ca 0.2) and fine's (degree 18 at half the step, −0.11 % at
+#: range 0.06) 0.11 + 0.69 + 0.28 %.  Draft (degrees 10 and 12, whose range stays 0.06)
+#: keeps its bound against the old reference (benchmarks/results/presets.md).
 EXPECTED_ERROR = {
-    "device": {"draft": 0.035, "standard": 0.006, "fine": 0.0055},
+    "device": {"draft": 0.035, "standard": 0.0165, "fine": 0.011},
     "shear": {"draft": 0.00035, "standard": 0.00011, "fine": 0.00007},
 }
 
