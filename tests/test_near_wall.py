@@ -436,6 +436,24 @@ def test_near_wall_levels_match_a_uniformly_fine_grid(wall_box):
     assert err < 2e-3, err
 
 
+def near_wall_sources(wall_box, surf, **flow_options):
+    """The box's solver with images, a degree-10 :class:`SurfaceGGEM` and a smooth traction
+    with a net force on ``surf``: ``(solver, flow, traction, 2p sources, near-wall set)``."""
+    from capsort.solvers.ggem.surface import SurfaceGGEM
+    from capsort.solvers.single_layer import SingleLayer
+
+    op, h, patches = wall_box
+    alpha = default_alpha(h)
+    solver = GGEMSolver(op, alpha, 3.0 / alpha, images=WallImages(patches, h_max=3.0 * h))
+    flow = SurfaceGGEM(solver, SingleLayer(surf.p), **flow_options)
+    th, ph = surf.sgrid.theta_grid(), surf.sgrid.phi_grid()
+    traction = np.broadcast_to(np.stack([np.cos(th) * np.sin(ph), np.sin(th) + 0.3,
+                                         np.cos(2 * th) - 1.0]),
+                               (3,) + surf.grid.shape[1:]).copy()
+    near = flow.sources(surf, traction, flow.source_degree)
+    return solver, flow, traction, near, flow.contact_sources(surf, traction, near)
+
+
 def test_near_wall_images_are_solenoidal(wall_box):
     """The images at a capsule 0.03 above the floor, with the near-wall levels on, carry no
     net volume flux through the capsule: every source's Blake image is solenoidal, so a
@@ -451,21 +469,9 @@ def test_near_wall_images_are_solenoidal(wall_box):
     5.6e-4, the 2p grid's quadrature error of the area element; the old set held 15 %
     and 10 % of its components)."""
     from capsort.geometry.surface import sphere
-    from capsort.solvers.ggem.surface import SurfaceGGEM
-    from capsort.solvers.single_layer import SingleLayer
 
-    op, h, patches = wall_box
-    alpha = default_alpha(h)
-    solver = GGEMSolver(op, alpha, 3.0 / alpha, images=WallImages(patches, h_max=3.0 * h))
-    p = 10
-    flow = SurfaceGGEM(solver, SingleLayer(p))
-    surf = sphere(p, center=(0.1, -0.05, 1.03))
-    th, ph = surf.sgrid.theta_grid(), surf.sgrid.phi_grid()
-    traction = np.broadcast_to(np.stack([np.cos(th) * np.sin(ph), np.sin(th) + 0.3,
-                                         np.cos(2 * th) - 1.0]),
-                               (3,) + surf.grid.shape[1:]).copy()
-    near = flow.sources(surf, traction, flow.source_degree)
-    fine = flow.contact_sources(surf, traction, near)
+    surf = sphere(10, center=(0.1, -0.05, 1.03))
+    _, flow, _, near, fine = near_wall_sources(wall_box, surf)
     assert fine is not None
     total = near.forces.sum(axis=0)
     err = np.abs(fine.forces.sum(axis=0) - total).max() / np.abs(total).max()
@@ -486,22 +492,10 @@ def test_near_wall_levels_miss_no_weighted_node_of_a_stretched_membrane(wall_box
     support plus the parent cell's size measured on the membrane (without the size the
     sphere loses nodes).  Exact: the same nodes, the same weighted forces."""
     from capsort.geometry.surface import ellipsoid
-    from capsort.solvers.ggem.surface import SurfaceGGEM
     from capsort.solvers.quadrature_levels import level_weight
-    from capsort.solvers.single_layer import SingleLayer
 
-    op, h, patches = wall_box
-    alpha = default_alpha(h)
-    solver = GGEMSolver(op, alpha, 3.0 / alpha, images=WallImages(patches, h_max=3.0 * h))
-    p = 10
-    flow = SurfaceGGEM(solver, SingleLayer(p), max_degree=160)
-    surf = ellipsoid(p, stretch, None, (0.1, -0.05, 0.03 + stretch[2]))
-    th, ph = surf.sgrid.theta_grid(), surf.sgrid.phi_grid()
-    traction = np.broadcast_to(np.stack([np.cos(th) * np.sin(ph), np.sin(th) + 0.3,
-                                         np.cos(2 * th) - 1.0]),
-                               (3,) + surf.grid.shape[1:]).copy()
-    near = flow.sources(surf, traction, flow.source_degree)
-    fine = flow.contact_sources(surf, traction, near)
+    surf = ellipsoid(10, stretch, None, (0.1, -0.05, 0.03 + stretch[2]))
+    solver, flow, traction, _, fine = near_wall_sources(wall_box, surf, max_degree=160)
     assert fine is not None and flow.fine_degrees[-1] == 160
     levels = flow.contact_levels
     heights = [np.pi / (flow.contact_spacing * q) for q in levels]

@@ -234,6 +234,8 @@ class SurfaceGGEM:
         if images is None:
             return None
         levels = self.contact_levels
+        if len(levels) == 1:
+            return None  # no finer level: the 2p grid serves every source
         heights = [np.pi / (self.contact_spacing * q) for q in levels]  # H_k: finest h served
         # Level k + 1 has weight at heights below 2 H_k; a child lies within half a
         # parent cell of its parent in each direction (under 0.71× the cell's size,
@@ -242,9 +244,8 @@ class SurfaceGGEM:
         # stretch times π/q), per node on the 2p grid and below as the largest of
         # the 2p parents' scaled by the level's degree.
         cell = node_spacing(near.points, levels[0])
-        deeper = len(levels) > 1
-        d = images.walls.query(near.points, 2.0 * heights[0] + (cell if deeper else 0.0))[0]
-        if not deeper or float(np.min(d)) >= 2.0 * heights[0]:
+        d = images.walls.query(near.points, 2.0 * heights[0] + cell)[0]
+        if float(np.min(d)) >= 2.0 * heights[0]:
             return None  # the 2p grid alone is fine enough for every source
         Y, F, planes = [], [], []
         points, forces = near.points, near.forces
