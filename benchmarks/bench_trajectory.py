@@ -2,14 +2,15 @@
 
 Run from the repository root::
 
-    python benchmarks/bench_trajectory.py --runs RUNS_DIR [--run] [--md OUT.md]
+    python benchmarks/bench_trajectory.py --runs RUNS_DIR [--run] [--degrees P ...] [--md OUT]
 
 Device: the paper's device (``cases/zhu2014/stiff_Ca0.05_h0.015.yaml``) with a stiff
 (Ca 0.05) and a floppy (Ca 0.2) capsule released at ``h_ini = 0.015``.  Every run is
 on the presets' mesh and differs from its preset only in the degree, so one run per
 degree serves both a preset and the reference: ``RUNS_DIR/{capsule}_p{degree}``
 (``capsort run`` output; ``--run`` makes the missing ones, one after the other,
-each a ``capsort run ... --set numerics.degree=N``).  The reference is the
+each a ``capsort run ... --set numerics.degree=N``; degrees beyond 18 are looked for
+with ``--degrees`` but never made).  The reference is the
 degree limit of outlet_dy, extrapolated from the three highest degrees run
 assuming geometric convergence ``y(p) = y∞ − C r^p``; where the three do not
 converge monotonically it is the highest degree's value, and the error bound is
@@ -44,7 +45,7 @@ from capsort.presets import DEGREE, MESH, PRESETS, STEP_TOL, preset_resolution
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "zhu2014" / "stiff_Ca0.05_h0.015.yaml"
 CAPSULES = {"stiff": 0.05, "floppy": 0.2}
-REFERENCE_DEGREES = (14, 16, 18)
+REFERENCE_DEGREES = (14, 16, 18)  # made by --run; --degrees adds deeper ones that were run
 REFERENCE_PRESET = "standard"  # the reference runs: this preset's mesh and step, degree varied
 SHEAR_REFERENCE_DEGREE = 16
 
@@ -104,15 +105,19 @@ def degree_limit(values: dict[int, float]) -> tuple[float, float, str]:
     return y[-1], abs(y[-1] - y[-2]), f"degree {ps[-1]} (p = {ps} not geometric)"
 
 
-def device_tables(runs: Path, do_run: bool) -> tuple[list[str], dict]:
+def device_tables(runs: Path, do_run: bool,
+                  degrees=REFERENCE_DEGREES) -> tuple[list[str], dict]:
     """Per capsule: the degree limit, the reference's resolution checks and the presets'
     errors.  The mesh and step checks (made on whichever capsule has them) bound the
-    reference's own error for both capsules: the largest shift of each kind is added."""
+    reference's own error for both capsules: the largest shift of each kind is added.
+    ``degrees``: the reference degrees looked for; ``--run`` makes the missing ones of
+    :data:`REFERENCE_DEGREES` only (a deeper one is hours), and the limit uses the three
+    highest a capsule has."""
     refs, checks, shift = {}, [], 0.0
     for name, Ca in CAPSULES.items():
-        ref_runs = {p: runs / f"{name}_p{p}" for p in REFERENCE_DEGREES}
+        ref_runs = {p: runs / f"{name}_p{p}" for p in sorted(set(degrees))}
         for p, path in ref_runs.items():
-            if do_run and read_run(path) is None:
+            if do_run and p in REFERENCE_DEGREES and read_run(path) is None:
                 run_device(path, Ca, [f"numerics.preset={REFERENCE_PRESET}",
                                       f"numerics.degree={p}"])
         rows = {p: read_run(path) for p, path in ref_runs.items()}
@@ -206,12 +211,14 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=Path, required=True, help="directory of the device runs")
     ap.add_argument("--run", action="store_true", help="make the missing device runs")
+    ap.add_argument("--degrees", type=int, nargs="+", default=list(REFERENCE_DEGREES),
+                    help="reference degrees to look for (the three highest run are used)")
     ap.add_argument("--no-shear", action="store_true")
     ap.add_argument("--shear-ca", type=float, nargs="+", default=[0.0375, 0.15, 0.6])
     ap.add_argument("--md", type=Path, help="also write the tables to this file")
     a = ap.parse_args(argv)
     a.runs.mkdir(parents=True, exist_ok=True)
-    device, dev_err = device_tables(a.runs, a.run)
+    device, dev_err = device_tables(a.runs, a.run, a.degrees)
     shear, sh_err = ([], {}) if a.no_shear else shear_table(a.shear_ca)
     summary = ["| preset | device degree (Ca ≤ 0.1 / 0.2 / 0.3) | device outlet_dy error bound | "
                "shear degree | shear D error |", "|---|---|---|---|---|"]
