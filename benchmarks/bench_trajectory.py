@@ -37,7 +37,6 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from bench_shear import machine, run_shear
-from scipy.optimize import brentq
 
 from capsort.geometry.files import write_text
 from capsort.presets import DEGREE, MESH, PRESETS, STEP_TOL, preset_resolution
@@ -84,25 +83,32 @@ def read_run(path: Path) -> dict | None:
 
 
 def degree_limit(values: dict[int, float]) -> tuple[float, float, str]:
-    """``(y∞, bound, how)`` from ``{degree: y}``: geometric extrapolation of the
-    three highest degrees, else the highest one with its last change as the bound."""
+    """``(y∞, bound, how)`` from ``{degree: y}``, the three highest degrees run.
+
+    Equally spaced degrees whose changes shrink (``ρ = Δ₂/Δ₁``, ``|ρ| < 1``) are
+    extrapolated by Aitken's Δ², exact for ``y∞ + C ρ^k`` of either sign of ``ρ``.
+    Monotone (``ρ > 0``): the bound is the larger of the tail and the last change.
+    Alternating (``ρ < 0``; the device's outlet_dy alternates with the degree in
+    steps of 2, docs/reproduction.md): the limit lies between the last two values,
+    and the bound is the farther of them from ``y∞``.  Otherwise the highest
+    degree's value, with its last change as the bound.
+    """
     ps = sorted(values)[-3:]
     if len(ps) < 2:
         return math.nan, math.inf, f"not enough reference degrees run ({ps})"
     y = [values[p] for p in ps]
-    if len(ps) == 3:
+    if len(ps) == 3 and ps[2] - ps[1] == ps[1] - ps[0]:
         d1, d2 = y[1] - y[0], y[2] - y[1]
-        ratio = d2 / d1 if d1 else -1.0
-        # y(p) = y∞ − C r^p: d2/d1 = (r^p2 − r^p3) / (r^p1 − r^p2)
-        def mismatch(r):
-            return (r ** ps[1] - r ** ps[2]) / (r ** ps[0] - r ** ps[1]) - ratio
-        lo, hi = 1e-6, 1 - 1e-9
-        if 0 < ratio and mismatch(lo) * mismatch(hi) < 0:
-            r = brentq(mismatch, lo, hi)
-            tail = d2 * r ** ps[2] / (r ** ps[1] - r ** ps[2])
-            how = f"geometric from p = {ps}, r = {r ** 2:.2f} per 2 degrees"
-            return y[2] + tail, max(abs(tail), abs(d2)), how
-    return y[-1], abs(y[-1] - y[-2]), f"degree {ps[-1]} (p = {ps} not geometric)"
+        rho = d2 / d1 if d1 else math.inf
+        if abs(rho) < 1:
+            limit = y[2] + d2 * rho / (1 - rho)
+            step = ps[1] - ps[0]
+            if rho >= 0:
+                return limit, max(abs(limit - y[2]), abs(d2)), \
+                    f"geometric from p = {ps}, r = {rho:.2f} per {step} degrees"
+            return limit, max(abs(limit - y[1]), abs(limit - y[2])), \
+                f"alternating from p = {ps}, ρ = {rho:.2f} per {step} degrees (Aitken)"
+    return y[-1], abs(y[-1] - y[-2]), f"degree {ps[-1]} (p = {ps} not converging)"
 
 
 def device_tables(runs: Path, do_run: bool,

@@ -96,3 +96,28 @@ def test_sweep_points_get_their_own_capillary_numbers_degree():
 def test_an_unknown_preset_is_a_one_line_error_naming_the_key():
     with pytest.raises(CaseError, match=r"numerics\.preset: .*'draft', 'standard' or 'fine'"):
         capsort.load_case({"numerics": {"preset": "rough"}})
+
+
+def test_degree_limit_recovers_geometric_and_alternating_sequences():
+    """The reference's extrapolation (benchmarks/bench_trajectory.py) is exact for
+    ``y∞ + C ρ^k`` of either sign of ``ρ`` and its bound contains the limit; a sequence
+    whose changes do not shrink falls back to the highest degree with its last change."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_trajectory import degree_limit
+
+    for rho in (0.4, -0.8):
+        seq = {p: 0.94 + 0.01 * rho ** ((p - 14) // 2) for p in (14, 16, 18, 20)}
+        limit, bound, how = degree_limit(seq)
+        assert limit == pytest.approx(0.94, abs=1e-12)
+        assert ("alternating" in how) == (rho < 0) and "16, 18, 20" in how
+    # a perturbed alternating sequence (the amplitude not exactly geometric): its limit
+    # lies between the last two values, and the bound covers that whole interval
+    seq = {16: 0.9430, 18: 0.9366, 20: 0.9415}
+    limit, bound, _ = degree_limit(seq)
+    assert min(seq[18], seq[20]) < limit < max(seq[18], seq[20])
+    assert bound == pytest.approx(max(abs(limit - seq[18]), abs(limit - seq[20])))
+    limit, bound, how = degree_limit({14: 0.93, 16: 0.95, 18: 0.92})
+    assert limit == 0.92 and bound == pytest.approx(0.03) and "not converging" in how
