@@ -397,6 +397,10 @@ def test_coarser_quadrature_for_the_smoothed_force(wall_box):
     same = global_part(solver.wall_data(*fine, coarse=fine, near=4 * np.pi / 8),
                        solver.body_force(*fine))
     assert np.abs(same - ref).max() < 1e-9 * np.abs(ref).max()
+    # an infinite reach: every DOF from the fine quadrature (the coarse one unused)
+    wide = global_part(solver.wall_data(*fine, coarse=coarse, near=np.inf),
+                       solver.body_force(*fine))
+    assert np.abs(wide - ref).max() < 1e-9 * np.abs(ref).max()
     got = global_part(solver.wall_data(*fine, coarse=coarse, near=4 * np.pi / 8),
                       solver.body_force(*coarse))
     rms, mx = _rel_errors(got, ref)

@@ -331,7 +331,9 @@ class GGEMSolver:
         """1 within ``near`` of ``pf``'s sources, 0 beyond ``LEVEL_BAND × near``, a cosine
         ramp between: a DOF that changed quadrature abruptly as the capsule moved
         would make the velocity jump by the quadratures' difference and cut the
-        time step."""
+        time step.  ``near = inf``: every DOF (the coarse quadrature unused)."""
+        if not np.isfinite(near):  # (d − near) / near would be NaN and drop every DOF
+            return np.ones(len(points))
         d, _ = cKDTree(self._with_images(pf).points).query(
             points, distance_upper_bound=LEVEL_BAND * near)
         t = np.clip((d - near) / ((LEVEL_BAND - 1.0) * near), 0.0, 1.0)  # inf -> 1
