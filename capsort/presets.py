@@ -72,7 +72,12 @@ STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 #: the limit is degree 18's with |y18 - y16| as its uncertainty) standard's bound is
 #: 0.69 % + 0.69 % + 0.28 % (Ca 0.2) and fine's (degree 18 at half the step, −0.11 % at
 #: range 0.06) 0.11 + 0.69 + 0.28 %.  Draft (degrees 10 and 12, whose range stays 0.06)
-#: keeps its bound against the old reference (benchmarks/results/presets.md).
+#: keeps its bound against the old reference (benchmarks/results/presets.md).  Degree 20
+#: (Ca 0.2: 0.9418) showed the sequence alternating, limit 0.9395 ± 0.003 by Aitken's Δ²
+#: (benchmarks/results/degree_limit.md), against which standard is +0.38 %; but with the
+#: grid's pole along x instead of z degree 16 gives 0.9299 (−1.0 %): the error depends on
+#: where the nodes sit (the far wall data's degree-p quadrature, docs/reproduction.md), so
+#: the bounds stay as they are, which cover both orientations.
 EXPECTED_ERROR = {
     "device": {"draft": 0.035, "standard": 0.0165, "fine": 0.011},
     "shear": {"draft": 0.00035, "standard": 0.00011, "fine": 0.00007},
