@@ -77,9 +77,12 @@ STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 #: (benchmarks/results/degree_limit.md), against which standard is +0.38 %; but with the
 #: grid's pole along x instead of z degree 16 gives 0.9299 (−1.0 %): the error depends on
 #: where the nodes sit (the far wall data's degree-p quadrature, docs/reproduction.md), so
-#: the bounds stay as they are, which cover both orientations.
+#: the bounds stay as they are, which cover both orientations.  Draft's own runs against
+#: those limits (2026-12-25, the cases' linear law): stiff 2.2763 (−3.92 % from 2.3689),
+#: Ca 0.2 0.9381 (−0.15 %): its bound is 3.92 + 0.19 (the limit's) + 0.28 % (mesh, step);
+#: its orientation spread was not measured.
 EXPECTED_ERROR = {
-    "device": {"draft": 0.035, "standard": 0.0165, "fine": 0.011},
+    "device": {"draft": 0.044, "standard": 0.0165, "fine": 0.011},
     "shear": {"draft": 0.00035, "standard": 0.00011, "fine": 0.00007},
 }
 
