@@ -11,10 +11,10 @@ degree serves both a preset and the reference: ``RUNS_DIR/{capsule}_p{degree}``
 (``capsort run`` output; ``--run`` makes the missing ones, one after the other,
 each a ``capsort run ... --set numerics.degree=N``; degrees beyond 18 are looked for
 with ``--degrees`` but never made).  The reference is the
-degree limit of outlet_dy, extrapolated from the three highest degrees run
-assuming geometric convergence ``y(p) = y∞ − C r^p``; where the three do not
-converge monotonically it is the highest degree's value, and the error bound is
-its last change.  The mesh and the time step are held at the presets' values:
+degree limit of outlet_dy from the three highest degrees run (:func:`degree_limit`:
+Aitken's Δ², for a monotone or an alternating sequence; where the changes do not
+shrink, the highest degree's value with its last change as the bound).  The mesh and
+the time step are held at the presets' values:
 their own errors are measured in ``benchmarks/results/device_refinement.md`` and
 ``multirate.md`` and are listed beside the table.
 

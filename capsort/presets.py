@@ -58,29 +58,18 @@ MESH = (1.6, 0.5)
 STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 
 #: Measured bound on the relative error of each preset's headline number, by scene
-#: kind (``benchmarks/results/presets.md``, 2026-12-24).  Device: the larger over the
-#: stiff (Ca 0.05) and the floppy (Ca 0.2) capsule released at 0.015 of |outlet_dy
-#: error| against the degree limit on mesh 1.6/0.5 at step_tol 2e-4, plus in size the
-#: limit's own uncertainty and the shifts a finer mesh (1.2/0.35) and a halved step
-#: make (−0.13 %, −0.15 %); the errors themselves are −3.0 / −1.8 % (draft),
-#: −0.17 / −0.01 % (standard), −0.13 / −0.06 % (fine).  Shear: the largest |error| of
-#: the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16.  Those device runs
-#: had the wall barrier at range 0.06 at every degree, which set the gap at the rear edge
-#: and hid the degree error there; since 2026-12-25 it is 0.03 from degree 16
-#: (capsort.contact.BARRIER_RANGE), and remeasured so (the cases' linear law, degrees 14,
-#: 16, 18: stiff 2.3448, 2.3733, 2.3681; Ca 0.2 0.9369, 0.9430, 0.9366, not geometric, so
-#: the limit is degree 18's with |y18 - y16| as its uncertainty) standard's bound is
-#: 0.69 % + 0.69 % + 0.28 % (Ca 0.2) and fine's (degree 18 at half the step, −0.11 % at
-#: range 0.06) 0.11 + 0.69 + 0.28 %.  Draft (degrees 10 and 12, whose range stays 0.06)
-#: keeps its bound against the old reference (benchmarks/results/presets.md).  Degree 20
-#: (Ca 0.2: 0.9418) showed the sequence alternating, limit 0.9395 ± 0.003 by Aitken's Δ²
-#: (benchmarks/results/degree_limit.md), against which standard is +0.38 %; but with the
-#: grid's pole along x instead of z degree 16 gives 0.9299 (−1.0 %): the error depends on
-#: where the nodes sit (the far wall data's degree-p quadrature, docs/reproduction.md), so
-#: the bounds stay as they are, which cover both orientations.  Draft's own runs against
-#: those limits (2026-12-25, the cases' linear law): stiff 2.2763 (−3.92 % from 2.3689),
-#: Ca 0.2 0.9381 (−0.15 %): its bound is 3.92 + 0.19 (the limit's) + 0.28 % (mesh, step);
-#: its orientation spread was not measured.
+#: kind.  Device: the larger over the stiff (Ca 0.05) and the floppy (Ca 0.2) capsule
+#: released at 0.015 of |outlet_dy error| against the degree limit (mesh 1.6/0.5, step_tol
+#: 2e-4, the cases' linear law, the barrier's ``auto`` range), plus in size the limit's
+#: uncertainty and the shifts a finer mesh (1.2/0.35) and a halved step make (0.28 %).
+#: Since 2026-12-25 (benchmarks/results/degree_limit.md, docs/reproduction.md): the
+#: limits are 2.3689 ± 0.004 and 0.9395 ± 0.003 (Aitken's Δ² of degrees 14–18 and 16–20,
+#: which alternate); draft is −3.92 % / −0.15 % → 4.4 %; standard is +0.18 % / +0.38 %,
+#: but with the grid's pole along x instead of z the floppy capsule moves −1.4 % (the far
+#: wall data's degree-p quadrature), so standard keeps 1.65 % and fine 1.1 %, the bounds
+#: of degree 18 against 16, which cover both orientations.  Shear: the largest |error| of
+#: the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16
+#: (benchmarks/results/presets.md).
 EXPECTED_ERROR = {
     "device": {"draft": 0.044, "standard": 0.0165, "fine": 0.011},
     "shear": {"draft": 0.00035, "standard": 0.00011, "fine": 0.00007},
