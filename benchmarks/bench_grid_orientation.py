@@ -12,9 +12,10 @@ points, the deformation and so the exact velocity are the same; what differs is 
 where the grids' nodes sit.  For each variant of the wall treatment the script prints
 the area-weighted mean of each velocity part (``u_fe``, the FE field with the
 background; ``u_img``, the wall images at the nodes) for pole z and the difference
-pole x − pole z.  The variants: as configured; without the wall images; the wall data's
-coarse quadrature (``SurfaceGGEM.smooth_degree``, default p) on degree 24; every wall
-DOF from the 2p quadrature (``near_wall_spacings = inf``; ~30 s a call).
+pole x − pole z.  The variants: as configured (every wall DOF from the 2p quadrature,
+the default since 2026-12-25); without the wall images; the wall DOFs beyond 4 coarse
+spacings from the membrane from the degree-p grid (``near_wall_spacings = 4``, the
+default before); the same on degree 24 (``smooth_degree = 24``).
 Results: docs/reproduction.md, "The wall data's coarse quadrature".
 """
 
@@ -34,8 +35,8 @@ POLES = {"z": [], "x": ["capsule.shape=oblate", "capsule.aspect_ratio=1.0",
                         "capsule.axis=[1.0,0.0,0.0]"]}
 VARIANTS = {"as configured": ([], {}),
             "no wall images": (["numerics.wall_images=false"], {}),
-            "coarse wall data on degree 24": ([], {"smooth_degree": 24}),
-            "all wall data from the 2p grid": ([], {"near_wall_spacings": np.inf})}
+            "far wall data on degree p": ([], {"near_wall_spacings": 4.0}),
+            "far wall data on degree 24": ([], {"near_wall_spacings": 4.0, "smooth_degree": 24})}
 STRETCH = np.diag([0.8, 1.25, 1.0])
 
 

@@ -9,12 +9,13 @@ only the quadrature of the membrane traction changes):
 
 ``all-2p``
     every GGEM sum from the 2p grid (capsort before 2026-12-12);
-``smooth-p``
+``smooth-p`` (the default since 2026-12-25)
     the smoothed body force and its free-space twin from the degree-p grid,
     the wall data from the 2p grid;
-``smooth-p+far-p`` (the default)
-    also the wall data farther than ``NEAR_WALL_SPACINGS`` coarse spacings
-    from the membrane from the degree-p grid.
+``smooth-p+far-p`` (the default from 2026-12-12 to 2026-12-25)
+    also the wall data farther than 4 coarse spacings from the membrane from
+    the degree-p grid (its error depends on the grid's orientation:
+    ``benchmarks/bench_grid_orientation.py``).
 
 Prints one Markdown row per variant: outlet_dy (or the final centroid), its
 change from ``all-2p``, right-hand sides, wall time and milliseconds per
@@ -30,11 +31,10 @@ import time
 
 from capsort.io.case import load_case
 from capsort.scenes.bounded import setup
-from capsort.solvers.ggem import NEAR_WALL_SPACINGS
 
 VARIANTS = {"all-2p": dict(smooth=2, near=math.inf),
             "smooth-p": dict(smooth=1, near=math.inf),
-            "smooth-p+far-p": dict(smooth=1, near=None)}
+            "smooth-p+far-p": dict(smooth=1, near=4.0)}
 
 
 def run_variant(case, name: str) -> dict:
@@ -42,7 +42,7 @@ def run_variant(case, name: str) -> dict:
     sim = setup(case, None, "none")
     flow = sim.problem.flow
     flow.smooth_degree = v["smooth"] * case.numerics.degree
-    flow.near_wall_spacings = NEAR_WALL_SPACINGS if v["near"] is None else v["near"]
+    flow.near_wall_spacings = v["near"]
     t0 = time.perf_counter()
     res = sim.run()
     wall = time.perf_counter() - t0

@@ -454,6 +454,47 @@ def near_wall_sources(wall_box, surf, **flow_options):
     return solver, flow, traction, near, flow.contact_sources(surf, traction, near)
 
 
+def test_wall_data_blend_only_where_the_levels_reach(wall_box, monkeypatch):
+    """The wall data of a capsule 0.03 above the floor with the near-wall levels on: the
+    pair-blended sums are taken only at the wall DOFs within the blend radius of a source
+    or mirror point (beyond it the blend's weights are exactly 1 on the 2p grid and 0 on
+    the levels), and the result equals the blend taken at every DOF to round-off.  Some
+    DOFs must be in each group, or the test checks nothing."""
+    from capsort.geometry.surface import sphere
+
+    surf = sphere(10, center=(0.1, -0.05, 1.03))
+    solver, flow, _, near, fine = near_wall_sources(wall_box, surf)
+    paired = solver._within(solver.wall_points, flow.blend, near, fine)
+    assert 0 < paired.sum() < len(paired)
+    got = solver.wall_data(near, fine=fine, blend=flow.blend)
+    monkeypatch.setattr(solver, "_within", lambda pts, radius, *sets: np.ones(len(pts), bool))
+    ref = solver.wall_data(near, fine=fine, blend=flow.blend)
+    assert np.abs(ref).max() > 0
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
+def test_oseen_sum_over_many_pairs_stays_vectorised(monkeypatch):
+    """The imaged sources' Oseen sum (α = 0, no cut-off) at more targets than
+    ``COMPILED_PAIRS`` allows pairs takes the vectorised loop, not the numpy pair lists
+    (which cost ~100× as much a pair: 20 s a call for every wall DOF of a capsule on the
+    obstacle), and still equals the numpy Oseen sum."""
+    from capsort.solvers.ggem import kernels
+
+    rng = np.random.default_rng(8)
+    y = rng.uniform(-1, 1, (50, 3))
+    F = rng.normal(size=(50, 3))
+    x = rng.uniform(-3, 3, (40, 3))
+    monkeypatch.setattr(kernels, "COMPILED_PAIRS", 10)
+
+    def no_pair_lists(*args, **kwargs):
+        raise AssertionError("the pair-list path was taken")
+
+    monkeypatch.setattr(kernels, "_local_block", no_pair_lists)
+    ref = oseen_velocity(y, F, x)
+    np.testing.assert_allclose(local_velocity(y, F, x, 0.0, np.inf), ref, rtol=0,
+                               atol=1e-13 * np.abs(ref).max())
+
+
 def test_near_wall_images_are_solenoidal(wall_box):
     """The images at a capsule 0.03 above the floor, with the near-wall levels on, carry no
     net volume flux through the capsule: every source's Blake image is solenoidal, so a

@@ -315,17 +315,34 @@ class GGEMSolver:
         if fine is None:
             ub[close] += weight[close, None] * self.short_range(pf, bc[close])
         else:
+            # the blend touches only the DOFs within ``blend`` of a source or mirror
+            # point (its pair weights are 1 on pf and 0 on fine beyond): the rest
+            # take pf alone, by the cheaper unweighted sums
+            idx = np.flatnonzero(close)
+            paired = self._within(bc[idx], blend, pf, fine)
             inner, outer = Blend(blend, 1), Blend(blend, 2)
-            bcc = bc[close]
-            ub[close] += weight[close, None] * (
-                self.short_range(pf, bcc, pair_weight=outer, image_pair_weight=outer)
-                + self.short_range(fine, bcc, cutoff=blend, pair_weight=inner,
+            b, p = idx[paired], idx[~paired]
+            ub[b] += weight[b, None] * (
+                self.short_range(pf, bc[b], pair_weight=outer, image_pair_weight=outer)
+                + self.short_range(fine, bc[b], cutoff=blend, pair_weight=inner,
                                    image_pair_weight=inner))
+            ub[p] += weight[p, None] * self.short_range(pf, bc[p])
         if boundary_velocity is not None:
             ub = ub - np.asarray(boundary_velocity(bc), dtype=float)
         dirichlet = np.zeros(self.op.n_u)
         dirichlet[self._bc_dofs] = -ub[self._bc_inv, self._bc_comp]
         return dirichlet
+
+    def _within(self, points: np.ndarray, radius: float, *sets: PointForces) -> np.ndarray:
+        """Which ``points`` lie within ``radius`` of a source or mirror point of ``sets``."""
+        reach = []
+        for pf in sets:
+            pf = self._with_images(pf)
+            reach.append(pf.points)
+            if pf.planes is not None and len(pf.planes):
+                reach.append(pf.planes.mirrors(pf.points))
+        d, _ = cKDTree(np.vstack(reach)).query(points, distance_upper_bound=radius)
+        return np.isfinite(d)
 
     def _level_weight(self, pf: PointForces, points: np.ndarray, near: float) -> np.ndarray:
         """1 within ``near`` of ``pf``'s sources, 0 beyond ``LEVEL_BAND × near``, a cosine

@@ -265,17 +265,19 @@ def local_velocity(
     points = np.atleast_2d(np.asarray(points, dtype=float))
     cutoff = default_cutoff(alpha) if cutoff is None else cutoff
     n_pairs = len(points) * len(sources)
-    if (not include_self and (pair_weight is None or hasattr(pair_weight, "mode"))
-            and (n_pairs <= COMPILED_PAIRS or np.isfinite(cutoff))):
+    mode = 0 if pair_weight is None else getattr(pair_weight, "mode", None)
+    dense_oseen = alpha == 0.0 and mode in (0, 2) and not np.isfinite(cutoff)
+    if (not include_self and mode is not None
+            and (n_pairs <= COMPILED_PAIRS or np.isfinite(cutoff) or dense_oseen)):
         # The compiled loop (no pair lists); numba loads on this first compiled
         # call, not with the package.  Many pairs and a finite cut-off: in dense
-        # blocks of nearby sources and targets.
+        # blocks of nearby sources and targets; every pair of the Oseen sum
+        # (the imaged sources, no cut-off): vectorised, ~100× the pair lists.
         from .pairs import columns, contiguous, cutoff_sum, local_velocity_all, oseen_velocity_dense
 
         out = np.zeros((len(points), 3))
-        mode, radius = (0, 1.0) if pair_weight is None else (pair_weight.mode,
-                                                               pair_weight.radius)
-        if alpha == 0.0 and mode != 1 and not np.isfinite(cutoff):  # vectorised Oseen sum
+        radius = 1.0 if pair_weight is None else pair_weight.radius
+        if dense_oseen:  # vectorised Oseen sum
             oseen_velocity_dense(out, *columns(points, sources, forces),
                                  1.0 / (8.0 * np.pi * mu), float(self_tol))
             if mode == 2:  # Σ (1 − w) G = Σ G − Σ_{r < radius} w G

@@ -17,13 +17,17 @@ nodes ``x_i`` is (DESIGN §5)::
 In free space ``u_g`` equals the subtracted sum up to the FE error, so the
 total tends to the exact single layer whatever the quadrature: the split only
 adds the (smooth) wall correction.  Two quadratures of the same traction
-serve: the grid of degree ``source_degree`` (default ``2p``) for ``u_l`` at the
-wall DOFs within ``near_wall_spacings`` coarse node spacings of the membrane,
-where the kernel is nearly singular on that spacing; the capsule's own
-degree-``p`` grid for the farther wall DOFs, the smoothed body force and its
-free-space twin ``Σ G_g·F`` (a density smooth on the scale ``1/α``; measured:
-2.7× cheaper per call for a +0.155 % change of a device outlet_dy,
-``benchmarks/bench_smoothed_sources.py``).
+serve: the grid of degree ``source_degree`` (default ``2p``) for ``u_l`` at
+every wall DOF; the capsule's own degree-``p`` grid for the smoothed body force
+and its free-space twin ``Σ G_g·F`` (a density smooth on the scale ``1/α``;
+measured: 5× cheaper assembly for a +0.155 % change of a device outlet_dy,
+``benchmarks/bench_smoothed_sources.py``).  The wall data must not come from
+the degree-``p`` grid at any distance (``near_wall_spacings`` finite, the
+default before 2026-12-25): that grid cannot integrate the traction times a
+stretched membrane's area element, and the error, aliasing, depends on where
+the nodes sit — the same capsule with its grid's pole along x instead of z
+left the device 1.4 % apart (docs/reproduction.md, "The cause: the wall
+data's coarse quadrature"; from the 2p grid 0.57 %).
 
 A *background* flow on the same mesh (the undisturbed ``u∞``, a P2 DOF
 vector) is added to ``u_g`` before the one evaluation at the nodes, so the
@@ -47,8 +51,10 @@ from .walls import ImagePlanes, wall_image_velocity
 __all__ = ["SurfaceGGEM", "LongRange", "NEAR_WALL_SPACINGS"]
 
 #: Wall DOFs within this many coarse node spacings (π/p) of the membrane take
-#: ``u_l`` from the fine (2p) quadrature (``benchmarks/bench_smoothed_sources.py``).
-NEAR_WALL_SPACINGS = 4.0
+#: ``u_l`` from the fine (2p) quadrature, the rest from the degree-p grid:
+#: ``inf``, every DOF from the 2p grid (see the module docstring for why; it costs
+#: ~40 ms of a ~450 ms right-hand side at degree 16).
+NEAR_WALL_SPACINGS = np.inf
 
 
 #: Largest extrapolation of the held long range beyond its last anchor, in units
@@ -122,10 +128,11 @@ class SurfaceGGEM:
     source_degree : int, optional
         Grid of the near-wall sources (default ``2p``).
     smooth_degree : int, optional
-        Grid of the smoothed force, its free-space twin and the far wall data
-        (default ``p``).
+        Grid of the smoothed force, its free-space twin and, with a finite
+        ``near_wall_spacings``, the far wall data (default ``p``).
     near_wall_spacings : float
-        See :data:`NEAR_WALL_SPACINGS` (``inf``: all wall data from the fine grid).
+        See :data:`NEAR_WALL_SPACINGS` (default ``inf``: all wall data from the
+        ``source_degree`` grid).
     contact_spacing : float
         Near-wall quadrature: once a source comes closer to a wall than twice
         what the 2p grid serves, the surface is resampled in levels, a source
