@@ -24,6 +24,7 @@ from __future__ import annotations
 import sys
 
 import numpy as np
+from bench_trajectory import TURNED
 
 import capsort
 from capsort.geometry.surface import CapsuleSurface
@@ -31,8 +32,7 @@ from capsort.scenes.bounded import setup
 from capsort.threads import use_threads
 
 CASE = "cases/zhu2014/stiff_Ca0.05_h0.015.yaml"
-POLES = {"z": [], "x": ["capsule.shape=oblate", "capsule.aspect_ratio=1.0",
-                        "capsule.axis=[1.0,0.0,0.0]"]}
+POLES = {"z": [], "x": TURNED}
 VARIANTS = {"as configured": ([], {}),
             "no wall images": (["numerics.wall_images=false"], {}),
             "far wall data on degree p": ([], {"near_wall_spacings": 4.0}),

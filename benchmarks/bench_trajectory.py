@@ -22,6 +22,14 @@ Shear: the steady Taylor D at Ca 0.0375, 0.15 and 0.6 (``--shear-ca``) at each
 preset's degree against degree 16, each run to ``steady_tol = 2e-4`` (cheap: it
 always runs; ``--no-shear`` skips it).
 
+The error also depends on where the capsule's grid nodes sit (docs/reproduction.md,
+"But the answer depends on where the grid's nodes sit"): a run named ``..._polex``
+beside any run above is the same with the parametrisation's pole along x
+(:data:`TURNED`: the same unit sphere, its nodes elsewhere).  At a reference degree
+it is a check like the mesh and step ones (its shift added to every bound); beside a
+preset's run it is a second row, and the preset's bound takes the worse
+orientation.  ``--run`` makes the presets' turned runs too.
+
 Wall times are the runs' own (``summary.json``); the machine and its load while
 the runs ran are noted by hand in the results file.
 """
@@ -47,6 +55,9 @@ CAPSULES = {"stiff": 0.05, "floppy": 0.2}
 REFERENCE_DEGREES = (14, 16, 18)  # made by --run; --degrees adds deeper ones that were run
 REFERENCE_PRESET = "standard"  # the reference runs: this preset's mesh and step, degree varied
 SHEAR_REFERENCE_DEGREE = 16
+#: The case keys that turn the capsule's grid: its pole along x (the same sphere).
+TURNED = ["capsule.shape=oblate", "capsule.aspect_ratio=1.0", "capsule.axis=[1.0,0.0,0.0]"]
+TURNED_SUFFIX = "_polex"
 
 
 def device_degree(preset: str, Ca: float) -> int:
@@ -129,7 +140,7 @@ def device_tables(runs: Path, do_run: bool,
         rows = {p: read_run(path) for p, path in ref_runs.items()}
         refs[name] = degree_limit({p: r["outlet_dy"] for p, r in rows.items()
                                    if r and r["status"] == "outlet"}), rows
-        lines, size = resolution_checks(runs, name)
+        lines, size = resolution_checks(runs, name, {device_degree(n, Ca) for n in PRESETS})
         checks += lines
         shift = max(shift, size)
     out = ["### The reference's mesh and step (added in size to every bound below)", "",
@@ -146,44 +157,54 @@ def device_tables(runs: Path, do_run: bool,
                 "| preset | degree | step_tol | outlet_dy | error vs degree limit | bound "
                 "| wall s | steps | RHS | scheme |", "|---|---|---|---|---|---|---|---|---|---|"]
         for n in PRESETS:
-            path = preset_run(runs, name, n, Ca)
-            if do_run and read_run(path) is None:
-                run_device(path, Ca, [f"numerics.preset={n}"])
-            r = read_run(path)
-            head = f"| {n} | {device_degree(n, Ca)} | {STEP_TOL[n]:g} |"
-            if r is None or r["status"] != "outlet":
-                errors[n] = math.inf
-                out.append(f"{head} {'not run' if r is None else r['status']} | | | | | | |")
-                continue
-            err = r["outlet_dy"] / ref - 1
-            # a bound, not an estimate: the reference's own uncertainty and the shifts
-            # its mesh and step make are added in size
-            worst = abs(err) + bound / abs(ref) + shift
-            errors[n] = max(errors[n], worst)
-            out.append(f"{head} {r['outlet_dy']:.4f} | {err:+.2%} | {worst:.2%} | "
-                       f"{r['wall_s']:.0f} | {r['steps']} | {r['rhs']} | {r['scheme']} |")
+            base = preset_run(runs, name, n, Ca)
+            turned = base.with_name(base.name + TURNED_SUFFIX)
+            for path, sets, label in ((base, [], n), (turned, TURNED, f"{n} (pole x)")):
+                if do_run and read_run(path) is None:
+                    run_device(path, Ca, [f"numerics.preset={n}", *sets])
+                r = read_run(path)
+                head = f"| {label} | {device_degree(n, Ca)} | {STEP_TOL[n]:g} |"
+                if r is None or r["status"] != "outlet":
+                    if r is not None or path is base:  # a missing turned run bounds nothing
+                        errors[n] = math.inf
+                    out.append(f"{head} {'not run' if r is None else r['status']} "
+                               "| | | | | | |")
+                    continue
+                err = r["outlet_dy"] / ref - 1
+                # a bound, not an estimate: the reference's own uncertainty and the
+                # shifts its mesh, step and orientation make are added in size
+                worst = abs(err) + bound / abs(ref) + shift
+                errors[n] = max(errors[n], worst)
+                out.append(f"{head} {r['outlet_dy']:.4f} | {err:+.2%} | {worst:.2%} | "
+                           f"{r['wall_s']:.0f} | {r['steps']} | {r['rhs']} | {r['scheme']} |")
         out.append("")
     return out, errors
 
 
-def resolution_checks(runs: Path, name: str) -> tuple[list[str], float]:
-    """The reference's mesh and step checks, where run: ``{name}_mesh_p{p}`` (degree p
-    on mesh 1.2/0.35) and ``{name}_p{p}_tol{T}`` (degree p at step_tol T), each against
+def resolution_checks(runs: Path, name: str, preset_degrees=()) -> tuple[list[str], float]:
+    """The reference's mesh, step and orientation checks, where run:
+    ``{name}_mesh_p{p}`` (degree p on mesh 1.2/0.35), ``{name}_p{p}_tol{T}`` (degree p
+    at step_tol T) and ``{name}_p{p}_polex`` (degree p, the grid turned), each against
     ``{name}_p{p}``.  Returns lines and the largest relative shift of each kind, added.
+    A turned run at one of ``preset_degrees`` is that preset's second row instead
+    (:func:`device_tables`), not a check of the reference.
     """
-    lines, worst = [], {"mesh": 0.0, "step": 0.0}
-    for kind, pattern in (("mesh", f"{name}_mesh_p*"), ("step", f"{name}_p*_tol*")):
+    lines, worst = [], {"mesh": 0.0, "step": 0.0, "turned": 0.0}
+    for kind, pattern in (("mesh", f"{name}_mesh_p*"), ("step", f"{name}_p*_tol*"),
+                          ("turned", f"{name}_p*{TURNED_SUFFIX}")):
         for path in sorted(runs.glob(pattern)):
             if path.suffix == ".log":
                 continue
             p = int(path.name.split("_p")[1].split("_")[0])
+            if kind == "turned" and p in preset_degrees:
+                continue
             r, base = read_run(path), read_run(runs / f"{name}_p{p}")
             if not (r and base and r["status"] == base["status"] == "outlet"):
                 continue
             d = r["outlet_dy"] / base["outlet_dy"] - 1
             worst[kind] = max(worst[kind], abs(d))
-            what = ("mesh 1.2/0.35" if kind == "mesh"
-                    else f"step_tol {path.name.split('_tol')[1]}")
+            what = {"mesh": "mesh 1.2/0.35", "turned": "the grid's pole along x",
+                    "step": f"step_tol {path.name.split('_tol')[-1]}"}[kind]
             lines.append(f"- {what} at degree {p}: outlet_dy {r['outlet_dy']:.4f} against "
                          f"{base['outlet_dy']:.4f} ({r['wall_s']:.0f} s): {d:+.2%}")
     return (lines + [""] if lines else lines), sum(worst.values())

@@ -121,3 +121,39 @@ def test_degree_limit_recovers_geometric_and_alternating_sequences():
     assert bound == pytest.approx(max(abs(limit - seq[18]), abs(limit - seq[20])))
     limit, bound, how = degree_limit({14: 0.93, 16: 0.95, 18: 0.92})
     assert limit == 0.92 and bound == pytest.approx(0.03) and "not converging" in how
+
+
+def test_preset_bound_takes_the_worse_orientation(tmp_path):
+    """benchmarks/bench_trajectory.py on synthetic run directories: a preset's run with
+    its grid turned (``..._polex``) is a second row and the bound takes the worse of
+    the two orientations; a turned run at a reference-only degree is a check whose
+    shift is added to every bound; a missing turned run bounds nothing."""
+    import json
+    import math
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_trajectory import device_degree, device_tables
+
+    def run(name, y):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "summary.json").write_text(json.dumps(dict(
+            outlet_dy=y, stop_reason="outlet", wall_time_s=1.0, steps=1,
+            rhs_evaluations=1, time_scheme="rkc2")))
+
+    limit = 1.0  # both capsules: degrees 16 / 18 / 20 geometric with ρ = 0.5 to 1.0
+    for name in ("stiff", "floppy"):
+        for p, y in ((16, 1.004), (18, 1.002), (20, 1.001)):
+            run(f"{name}_p{p}", y)
+    p16 = device_degree("standard", 0.2)
+    assert p16 == 16
+    run("floppy_p16_polex", 0.990)  # standard, turned: −1.0 %
+    lines, errors = device_tables(tmp_path, False, degrees=(16, 18, 20))
+    bound = 0.001 / limit  # the tail of the geometric sequence
+    assert errors["standard"] == pytest.approx(0.010 + bound)
+    assert any("standard (pole x)" in line and "-1.00%" in line for line in lines)
+    run("stiff_p20_polex", 1.003)  # the reference degree turned: +0.2 % on every bound
+    _, errors = device_tables(tmp_path, False, degrees=(16, 18, 20))
+    assert errors["standard"] == pytest.approx(0.010 + bound + 0.002 / 1.001)
+    assert errors["fine"] == math.inf  # its own run (step_tol 1e-4) was not made
