@@ -12,10 +12,11 @@ points, the deformation and so the exact velocity are the same; what differs is 
 where the grids' nodes sit.  For each variant of the wall treatment the script prints
 the area-weighted mean of each velocity part (``u_fe``, the FE field with the
 background; ``u_img``, the wall images at the nodes) for pole z and the difference
-pole x − pole z.  The variants: as configured (every wall DOF from the 2p quadrature,
-the default since 2026-12-25); without the wall images; the wall DOFs beyond 4 coarse
-spacings from the membrane from the degree-p grid (``near_wall_spacings = 4``, the
-default before); the same on degree 24 (``smooth_degree = 24``).
+pole x − pole z, and the seconds the wall data took.  The variants: as configured
+(every wall DOF from the 2p quadrature, the default since 2026-12-25); without the
+wall images; the wall DOFs beyond 4 coarse spacings from the membrane from the
+degree-p grid (``near_wall_spacings = 4``, the default before); the same on degree 24
+(``smooth_degree = 24``).
 Results: docs/reproduction.md, "The wall data's coarse quadrature".
 """
 
@@ -55,10 +56,13 @@ def mean_parts(gap: float, sets: list[str], flow_attrs: dict) -> dict:
         center = np.array([-2.0 - gap - STRETCH[0, 0], 0.3, 0.1])
         X = center[:, None] + STRETCH @ X
         surf = prob.surface(CapsuleSurface.from_grid(X.reshape(ref.grid.shape), ref.p).coeffs)
+        prob.flow.parts(surf, prob.traction(surf))  # compiles and warms up: not timed
+        before = prob.flow.timings["wall_data"]
         parts, _ = prob.flow.parts(surf, prob.traction(surf))
         w = surf.weights().reshape(-1)
         out[pole] = {k: (w[:, None] * v).sum(0) / w.sum() for k, v in parts.items()
                      if k in ("u_fe", "u_img")}
+        out[pole]["wall data s"] = prob.flow.timings["wall_data"] - before
     return out
 
 
@@ -71,6 +75,8 @@ def main() -> None:
             z, x = res["z"][part], res["x"][part]
             print(f"{name:32s} {part:6s} z {np.round(z, 6)}  x − z {np.round(x - z, 6)}",
                   flush=True)
+        print(f"{name:32s} wall data {res['z']['wall data s']:.3f} s a call (pole z)",
+              flush=True)
 
 
 if __name__ == "__main__":

@@ -59,19 +59,24 @@ STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 
 #: Measured bound on the relative error of each preset's headline number, by scene
 #: kind.  Device: the larger over the stiff (Ca 0.05) and the floppy (Ca 0.2) capsule
-#: released at 0.015 of |outlet_dy error| against the degree limit (mesh 1.6/0.5, step_tol
-#: 2e-4, the cases' linear law, the barrier's ``auto`` range), plus in size the limit's
-#: uncertainty and the shifts a finer mesh (1.2/0.35) and a halved step make (0.28 %).
-#: Since 2026-12-25 (benchmarks/results/degree_limit.md, docs/reproduction.md): the
-#: limits are 2.3689 ± 0.004 and 0.9395 ± 0.003 (Aitken's Δ² of degrees 14–18 and 16–20,
-#: which alternate); draft is −3.92 % / −0.15 % → 4.4 %; standard is +0.18 % / +0.38 %,
-#: but with the grid's pole along x instead of z the floppy capsule moves −1.4 % (the far
-#: wall data's degree-p quadrature), so standard keeps 1.65 % and fine 1.1 %, the bounds
-#: of degree 18 against 16, which cover both orientations.  Shear: the largest |error| of
-#: the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16
+#: released at 0.015, and over the capsule's grid in two orientations (pole along z and
+#: along x: the error depends on where the nodes sit), of |outlet_dy error| against the
+#: reference (mesh 1.6/0.5, step_tol 2e-4, the cases' linear law, the barrier's ``auto``
+#: range), plus in size the reference's uncertainty and the shifts a finer mesh
+#: (1.2/0.35, −0.13 %), a halved step (−0.03 %) and the turned grid at degree 20
+#: (+0.04 %) make.  Since 2026-12-25 (every wall DOF's data from the 2p grid;
+#: benchmarks/results/presets_orientation.md, docs/reproduction.md): references 2.3679 ±
+#: 0.004 (stiff, Aitken's Δ² of degrees 14–18) and 0.9428 ± 0.003 (Ca 0.2, degree 20);
+#: standard is worst for the floppy capsule turned (−1.01 %) → 1.55 %; draft too (degree
+#: 12: −5.34 % turned, −0.08 % not; the stiff one at 10: −2.94 % / −0.26 %) → 5.9 %,
+#: beyond #13's 5 %: draft's degrees were chosen at one orientation; fine (degree 18
+#: at half the step, not rerun) keeps 1.1 %: degree 18 is −0.32 % (Ca 0.2) at the
+#: presets' step, 0.84 % with the additions, and its orientation spread, between
+#: degree 16's 0.57 % and degree 20's 0.04 %, is unmeasured.  Shear: the largest
+#: |error| of the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16
 #: (benchmarks/results/presets.md).
 EXPECTED_ERROR = {
-    "device": {"draft": 0.044, "standard": 0.0165, "fine": 0.011},
+    "device": {"draft": 0.059, "standard": 0.0155, "fine": 0.011},
     "shear": {"draft": 0.00035, "standard": 0.00011, "fine": 0.00007},
 }
 
