@@ -142,7 +142,7 @@ def test_preset_bound_takes_the_worse_orientation(tmp_path):
             outlet_dy=y, stop_reason="outlet", wall_time_s=1.0, steps=1,
             rhs_evaluations=1, time_scheme="rkc2")))
 
-    limit = 1.0  # both capsules: degrees 16 / 18 / 20 geometric with ρ = 0.5 to 1.0
+    limit = 1.0  # both capsules: degrees 16 / 18 / 20 converge geometrically (ρ = 0.5) to it
     for name in ("stiff", "floppy"):
         for p, y in ((16, 1.004), (18, 1.002), (20, 1.001)):
             run(f"{name}_p{p}", y)

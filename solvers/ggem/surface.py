@@ -456,9 +456,9 @@ class SurfaceGGEM:
             smooth = (near if self.smooth_degree == self.source_degree
                       else self.sources(surf, traction, self.smooth_degree))
             t2 = time.perf_counter()
-            dirichlet = dirichlet + solver.wall_data(
-                near, coarse=smooth, near=self.near_wall_spacings * np.pi / self.smooth_degree,
-                fine=fine, blend=self.blend)
+            far = (dict(coarse=smooth, near=self.near_wall_spacings * np.pi / self.smooth_degree)
+                   if np.isfinite(self.near_wall_spacings) else {})  # default: all from `near`
+            dirichlet = dirichlet + solver.wall_data(near, fine=fine, blend=self.blend, **far)
             t3 = time.perf_counter()
             load = load + solver.body_force(smooth)
             t4 = time.perf_counter()
