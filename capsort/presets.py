@@ -44,11 +44,14 @@ PRESETS = ("draft", "standard", "fine")
 DEGREE = {"draft": (10, 8), "standard": (16, 10), "fine": (18, 12)}
 
 #: The lowest degree with which a capsule of capillary number up to ``Ca`` gets
-#: round the device's obstacle (``(Ca_max, degree)``, first match; measured at
-#: mesh 1.6/0.5: Ca 0.1 passes at 10, Ca 0.2 at 12 but not 10, Ca 0.3 at 16 but
-#: not 10 -- docs/reproduction.md).  Scenes with walls the capsule can wrap only:
-#: the device with an obstacle and user meshes.
-DEGREE_FOR_CA = ((0.1, 10), (0.2, 12), (math.inf, 16))
+#: round the device's obstacle within draft's error (``(Ca_max, degree)``, first
+#: match; measured at mesh 1.6/0.5: Ca 0.1 passes at 10, Ca 0.2 at 12 but not 10, Ca
+#: 0.3 at 16 but not 10 -- docs/reproduction.md).  Ca 0.2 passes at 12 but, with the
+#: capsule's grid turned (pole along x), exits 5.3 % low there (0.8925 against
+#: 0.9428) and −0.39 % / −0.71 % (both orientations) at 14
+#: (benchmarks/results/presets_orientation.md), so 14.  Scenes with walls the capsule
+#: can wrap only: the device with an obstacle and user meshes.
+DEGREE_FOR_CA = ((0.1, 10), (0.2, 14), (math.inf, 16))
 
 #: Device and duct mesh sizes ``(h_max, h_min)`` of every preset.
 MESH = (1.6, 0.5)

@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["StopRule", "OutletReached", "Stagnation", "SteadyState", "ShapeRunaway",
            "LeftDomain", "CapsulesOverlap", "MAX_AREA_CHANGE", "MAX_VOLUME_DRIFT",
-           "WARN_NODE_SPACING", "SUSPECT_VOLUME_DRIFT", "suspect"]
+           "WARN_NODE_SPACING", "MAX_NODE_SPACING", "SUSPECT_VOLUME_DRIFT", "suspect"]
 
 log = logging.getLogger("capsort")
 
@@ -57,6 +57,14 @@ MAX_VOLUME_DRIFT = 0.2
 #: to 0.1 % of the volume per flow time up to a spacing of 0.9, differed by
 #: 0.4 % at 1.1 and by 7 % at 1.3 (``benchmarks/volume_flux.py --resolution``).
 WARN_NODE_SPACING = 1.0
+#: Node spacing (``a``) beyond which a state fails: there the single layer's volume
+#: flux with its rule and with one twice as fine differ by 7 % of the volume per flow
+#: time (−4.4 % against +2.7 % at 1.30, 25 % apart at 1.54; same probe,
+#: ``benchmarks/results/rear_corner.md``), so the state no longer solves the
+#: equations.  Runs that reach the outlet stay below 0.92 (Ca 0.3 at degree 16 the
+#: largest); a Ca 0.3 capsule draping over the obstacle at degree 16 went on to 2.1 a
+#: at a step of ~1e-3 and ~30 s a step, crawling instead of ending.
+MAX_NODE_SPACING = 1.3
 #: ``|V/V0 − 1|`` beyond which a run that finished is marked ``suspect`` in its
 #: summary (its answer is not resolved): the resolved device runs of the docs'
 #: tables drift by at most 0.42 %, the five collapses measured first drifted by
@@ -184,7 +192,9 @@ class SteadyState(StopRule):
 class ShapeRunaway(StopRule):
     """Fail when ``A/A0 − 1`` exceeds ``max_change``, the volume collapses, or either is not finite.
 
-    A volume drift ``|V/V0 − 1|`` beyond ``max_volume_drift`` fails the state too.
+    A volume drift ``|V/V0 − 1|`` beyond ``max_volume_drift`` fails the state too, and so
+    does a membrane whose nodes are farther apart than ``max_spacing``
+    (:data:`MAX_NODE_SPACING`: it has outgrown its degree).
 
     Also keeps the largest area change and volume drift over every accepted
     state (``step_area_change``, ``step_volume_drift`` in the summary) and
@@ -198,12 +208,13 @@ class ShapeRunaway(StopRule):
 
     def __init__(self, area0: float, volume0: float, max_change: float = MAX_AREA_CHANGE,
                  warn_volume: float = 1e-3, max_volume_drift: float = MAX_VOLUME_DRIFT,
-                 warn_spacing: float = WARN_NODE_SPACING):
+                 warn_spacing: float = WARN_NODE_SPACING,
+                 max_spacing: float = MAX_NODE_SPACING):
         # arrays for several capsules (one per capsule), else numbers
         self.A0, self.V0 = np.asarray(area0, dtype=float), np.asarray(volume0, dtype=float)
         self.max_change, self.warn_volume = float(max_change), float(warn_volume)
         self.max_volume_drift = float(max_volume_drift)
-        self.warn_spacing = float(warn_spacing)
+        self.warn_spacing, self.max_spacing = float(warn_spacing), float(max_spacing)
         self.area_change = 0.0
         self.volume_drift = 0.0
         self._warned = self._warned_spacing = self._warned_suspect = False
@@ -220,11 +231,15 @@ class ShapeRunaway(StopRule):
         k = int(np.argmax(np.abs(ratios - 1.0)))
         ratio = ratios[k]
         dv = abs(ratio - 1.0)
-        resolution = self._resolution(surface)
+        spacing = surface.node_spacing()
+        resolution = self._resolution(surface, spacing)
         if not dv <= self.max_volume_drift:
             which = f" of capsule {k}" if len(ratios) > 1 else ""
             raise NumericalTrouble(f"volume collapse{which} (V/V0 = {ratio:.3g}, drift beyond "
                                    f"{self.max_volume_drift:g}){resolution}", t, None)
+        if spacing > self.max_spacing:
+            raise NumericalTrouble(f"membrane under-resolved (beyond {self.max_spacing:g} a)"
+                                   f"{resolution}", t, None)
         self.area_change = max(self.area_change, rel)
         self.volume_drift = max(self.volume_drift, dv)
         if dv > self.warn_volume and not self._warned:
@@ -239,7 +254,7 @@ class ShapeRunaway(StopRule):
             self._warned_spacing = True
             log.warning("membrane under-resolved at t = %.3g%s", t, resolution)
 
-    def _resolution(self, surface) -> str:
+    def _resolution(self, surface, spacing: float) -> str:
         """``": its nodes are … apart …; raise numerics.degree"`` when under-resolved, else ``""``.
 
         Why a volume collapses: in the five measured (Ca 0.25–0.3 on the
@@ -250,7 +265,6 @@ class ShapeRunaway(StopRule):
         twice as fine (``benchmarks/volume_flux.py --resolution``): the shape,
         not the flow, had lost its resolution.
         """
-        spacing = surface.node_spacing()
         if spacing <= self.warn_spacing:
             return ""
         return (f": its nodes are {spacing:.2f} a apart (stretched "

@@ -90,7 +90,7 @@ def test_sweep_points_get_their_own_capillary_numbers_degree():
     sweep = load_sweep({"base": {"numerics": {"preset": "draft"}},
                         "vary": {"capsule.Ca": [0.05, 0.2, 0.3]}})
     degrees = [p.case_data["numerics"]["degree"] for p in sweep.points]
-    assert degrees == [10, 12, 16]
+    assert degrees == [10, 14, 16]
 
 
 def test_an_unknown_preset_is_a_one_line_error_naming_the_key():

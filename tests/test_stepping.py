@@ -186,10 +186,29 @@ def test_shape_rule_warns_once_when_the_membrane_outgrows_its_degree(caplog):
     with caplog.at_level("WARNING"):
         rule.check_state(1.0, surface(0.9 * WARN_NODE_SPACING))
         assert not caplog.records
-        rule.check_state(2.0, surface(1.2 * WARN_NODE_SPACING))
-        rule.check_state(3.0, surface(1.5 * WARN_NODE_SPACING))
+        rule.check_state(2.0, surface(1.1 * WARN_NODE_SPACING))
+        rule.check_state(3.0, surface(1.25 * WARN_NODE_SPACING))
     assert len(caplog.records) == 1
     assert "under-resolved" in caplog.text and "degree 12" in caplog.text
+
+
+def test_shape_rule_fails_a_membrane_beyond_its_resolution():
+    """Nodes farther apart than ``MAX_NODE_SPACING`` fail the state even with the area and
+    the volume in bounds: the run stops (last good state kept) instead of crawling on a
+    shape its degree no longer represents, and the message says what to raise."""
+    from types import SimpleNamespace
+
+    from capsort.stop_rules import MAX_NODE_SPACING, WARN_NODE_SPACING, ShapeRunaway
+
+    assert WARN_NODE_SPACING < MAX_NODE_SPACING
+    rule = ShapeRunaway(area0=4.0, volume0=2.0)
+    inside = SimpleNamespace(area=lambda: 4.0, volume=lambda: 2.0, p=16,
+                             node_spacing=lambda: 0.99 * MAX_NODE_SPACING)
+    rule.check_state(1.0, inside)
+    beyond = SimpleNamespace(area=lambda: 4.0, volume=lambda: 2.0, p=16,
+                             node_spacing=lambda: 1.01 * MAX_NODE_SPACING)
+    with pytest.raises(NumericalTrouble, match=r"under-resolved .*1\.31 a apart .*degree 16"):
+        rule.check_state(2.0, beyond)
 
 
 def test_step_controller_slows_a_growing_error_and_does_not_grow_after_a_rejection():
