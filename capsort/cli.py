@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from .io.case import Case, CaseError, load_case
@@ -137,6 +139,10 @@ def _report(result, out) -> int:
         if s.get("suspect"):
             print(f"capsort: suspect result: {s['suspect']}", file=sys.stderr)
         return EXIT_OK
+    if s["status"] == "interrupted":
+        print(f"capsort: {s.get('message')}; the last checkpoint is kept: capsort resume {out}",
+              file=sys.stderr)
+        return EXIT_FAILED
     print(f"capsort: run failed: {s.get('message')}; last good state in {out}", file=sys.stderr)
     return EXIT_FAILED
 
@@ -223,6 +229,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``capsort`` command; returns the exit status."""
     args = build_parser().parse_args(argv)
     setup_logging(args.verbose)
+    # a batch system's kill (SIGTERM) ends a run as Ctrl-C does: summary written,
+    # checkpoint kept (Simulation.run)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
     try:
         return args.func(args)
     except CaseError as exc:
@@ -237,6 +247,13 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into a reader that stopped (`| head`)
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

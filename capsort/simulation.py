@@ -252,7 +252,11 @@ class Simulation:
         """Step until a stop rule fires or ``t_end``; returns the :class:`RunResult`.
 
         Numerical trouble does not raise: the result has ``status = "failed"``,
-        the message, and every handler holds the last good state.
+        the message, and every handler holds the last good state.  Nor does an
+        interrupt (Ctrl-C, or SIGTERM under ``capsort run``): ``status =
+        "interrupted"``, so the series and the summary up to the last accepted step
+        are written; the checkpoint on disk is the last one written (``capsort resume``
+        continues from it).
         """
         self._wall0 = time.perf_counter()
         if self.stepper is None:
@@ -269,6 +273,10 @@ class Simulation:
             self.status, self.message = "failed", self.problem.explain(exc)
             self.stop_reason = "failure"
             log.error("run failed: %s (the last checkpoint is kept)", self.message)
+        except KeyboardInterrupt:
+            self.status, self.stop_reason = "interrupted", "interrupted"
+            self.message = f"interrupted at t = {self.t:.4g}"
+            log.warning("run %s (the last checkpoint is kept)", self.message)
         finally:
             for h in self.handlers:
                 h.on_end(self)

@@ -191,3 +191,37 @@ def test_a_suspect_run_exits_0_and_says_why_on_stderr(capsys):
     assert "outlet_dy = 0.61" in out and "suspect result: volume drift 12.4 %" in err
     assert _report(SimpleNamespace(summary={**s, "suspect": None}), "runs/x") == 0
     assert "suspect" not in capsys.readouterr().err
+
+
+def test_a_terminated_run_writes_its_summary_and_keeps_its_checkpoint(tmp_path):
+    """SIGTERM (a batch system's kill) ends ``capsort run`` as Ctrl-C does: exit status 1,
+    a ``summary.json`` with ``status: interrupted`` and the time reached, the checkpoint
+    kept, and stderr naming the command that continues it."""
+    import json
+    import signal
+    import time
+
+    import yaml
+
+    case = tmp_path / "shear.yaml"
+    case.write_text(yaml.safe_dump({
+        "scene": {"kind": "shear"}, "capsule": {"Ca": 0.05, "Cb": 0.0},
+        "numerics": {"degree": 8, "t_end": 1000.0},
+        "output": {"checkpoint_every": 1000.0, "vtk": False, "figures": False,
+                   "progress": "none"}}))
+    run = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "capsort.cli", "run", str(case), "-o",
+                             str(run)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120.0
+    while not (run / "checkpoint.h5").exists():  # written when the run starts stepping
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, err
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and 0.0 < summary["t_end"] < 1000.0
+    assert (run / "checkpoint.h5").exists()
+    assert f"capsort resume {run}" in err and "Traceback" not in err
