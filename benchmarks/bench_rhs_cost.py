@@ -6,6 +6,10 @@ the obstacle)::
 
     OMP_NUM_THREADS=1 python benchmarks/bench_rhs_cost.py RUN_DIR [RUN_DIR ...] [--calls 9]
         [--alpha mesh 0] [--set numerics.wall_image_range=2.0] [--name rhs_cost]
+        [--snapshot T]
+
+``--snapshot T``: the state of each run's snapshot nearest ``T`` instead of its
+checkpoint's (a finished run's contact states).
 
 Writes ``benchmarks/results/rhs_cost.md`` (``--name``: another file name).  For
 each state the case is set up once per variant — ``numerics.wall_images``
@@ -29,6 +33,7 @@ import numpy as np
 import capsort
 from capsort.geometry.files import write_text
 from capsort.io.checkpoint import read_checkpoint
+from capsort.io.output import read_snapshots
 from capsort.scenes.bounded import setup
 from capsort.threads import use_threads
 
@@ -36,9 +41,19 @@ PARTS = ("single_layer", "global_free", "near_wall", "wall_data", "assembly", "s
          "evaluate")
 
 
-def time_variants(run: Path, variants: dict, calls: int) -> dict:
+def snapshot_state(run: Path, t: float) -> dict:
+    """``{"t", "state"}`` of the run's snapshot nearest ``t`` (as a checkpoint gives them)."""
+    from volume_flux import snapshot_states
+
+    times = [float(s["t"]) for s in read_snapshots(run)]
+    k = int(np.argmin(np.abs(np.asarray(times) - t)))
+    grid = setup(capsort.load_case(run / "case.yaml")).problem.grid
+    return {"t": times[k], "state": snapshot_states(run, grid)[k]}
+
+
+def time_variants(run: Path, variants: dict, calls: int, snapshot: float | None = None) -> dict:
     """Per variant (name -> overrides): the median right-hand side and its parts (s)."""
-    state = read_checkpoint(run)
+    state = read_checkpoint(run) if snapshot is None else snapshot_state(run, snapshot)
     problems = {name: setup(capsort.load_case(run / "case.yaml", sets)).problem
                 for name, sets in variants.items()}
     rows = {name: [] for name in problems}
@@ -85,6 +100,8 @@ def main(argv=None):
                     metavar="KEY.PATH=VALUE", help="case override for every variant")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
     ap.add_argument("--name", default="rhs_cost", help="the table's file name (without .md)")
+    ap.add_argument("--snapshot", type=float, metavar="T",
+                    help="the state of the snapshot nearest T, not the checkpoint's")
     a = ap.parse_args(argv)
     variants = {(alpha, images): [*a.overrides, f"numerics.ggem_alpha={alpha}",
                                   f"numerics.wall_images={str(images).lower()}"]
@@ -92,11 +109,12 @@ def main(argv=None):
     lines = ["# Cost of a right-hand side with and without the near-wall images", "",
              f"Command: `OMP_NUM_THREADS=1 python benchmarks/bench_rhs_cost.py RUN_DIR ... "
              f"--calls {a.calls} --alpha {' '.join(a.alpha)}"
-             f"{''.join(' --set ' + o for o in a.overrides)}`; seconds per right-hand side "
+             f"{''.join(' --set ' + o for o in a.overrides)}"
+             f"{f' --snapshot {a.snapshot:g}' if a.snapshot is not None else ''}`; seconds per right-hand side "
              f"(the median of {a.calls} calls, the variants called in turn), one thread.", "",
              *table_head("state | wall gap | α | images")]
     for run in a.runs:
-        rows = time_variants(run, variants, a.calls)
+        rows = time_variants(run, variants, a.calls, a.snapshot)
         base = rows[(a.alpha[0], False)]["total"]
         for (alpha, images), r in rows.items():
             lines.append(f"| {run.name} t = {r['t']:.2f} | {r['gap']:.3f} | {alpha} | "
