@@ -131,14 +131,15 @@ def test_rkc2_matches_bs23_with_fewer_right_hand_sides():
 
 def test_fixed_step_rk3_agrees_and_an_unstable_step_fails_cleanly():
     """SSP-RK3 at dt = 2 Ca/p matches BS23 (measured |dD| = 1.5e-6 at t = 1); dt = 3.5 Ca/p
-    exceeds the explicit stability limit (~2.6 Ca/p): the run ends ``failed`` with an area
-    runaway, and its last recorded state is the last good one (finite, area < 6 A0)."""
+    exceeds the explicit stability limit (~2.6 Ca/p): the run ends ``failed`` -- the growing
+    grid-scale mode flings the nodes apart (beyond ``MAX_NODE_SPACING``) before the area runs
+    away -- and its last recorded state is the last good one (finite, area < 6 A0)."""
     Ca, p = 0.075, 8
     ref, _ = run_shear(Ca, t_end=1.0, time_scheme="bs23")
     r, _ = run_shear(Ca, t_end=1.0, time_scheme="rk3", dt=2.0 * Ca / p)
     assert abs(r.series["taylor_D"][-1] - ref.series["taylor_D"][-1]) < 1e-4
     bad, sim = run_shear(Ca, t_end=1.0, time_scheme="rk3", dt=3.5 * Ca / p)
-    assert bad.summary["status"] == "failed" and "area runaway" in bad.summary["message"]
+    assert bad.summary["status"] == "failed" and "under-resolved" in bad.summary["message"]
     assert np.all(np.isfinite(sim.state)) and bad.series["t"][-1] == sim.t < 1.0
     assert bad.series["area"][-1] / bad.series["area"][0] < 6.0
 
