@@ -110,8 +110,9 @@ def main(argv=None):
              f"Command: `OMP_NUM_THREADS=1 python benchmarks/bench_rhs_cost.py RUN_DIR ... "
              f"--calls {a.calls} --alpha {' '.join(a.alpha)}"
              f"{''.join(' --set ' + o for o in a.overrides)}"
-             f"{f' --snapshot {a.snapshot:g}' if a.snapshot is not None else ''}`; seconds per right-hand side "
-             f"(the median of {a.calls} calls, the variants called in turn), one thread.", "",
+             f"{f' --snapshot {a.snapshot:g}' if a.snapshot is not None else ''}`; "
+             f"seconds per right-hand side (the median of {a.calls} calls, the variants "
+             "called in turn), one thread.", "",
              *table_head("state | wall gap | α | images")]
     for run in a.runs:
         rows = time_variants(run, variants, a.calls, a.snapshot)
