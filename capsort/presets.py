@@ -66,20 +66,20 @@ STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 #: along x: the error depends on where the nodes sit), of |outlet_dy error| against the
 #: reference (mesh 1.6/0.5, step_tol 2e-4, the cases' linear law, the barrier's ``auto``
 #: range), plus in size the reference's uncertainty and the shifts a finer mesh
-#: (1.2/0.35, −0.13 %), a halved step (−0.03 %) and the turned grid at degree 20
-#: (+0.04 %) make.  Since 2026-12-25 (every wall DOF's data from the 2p grid;
+#: (1.2/0.35 at degree 16: +0.39 %), a halved step (1e-4 at degree 18: −0.13 %) and
+#: the turned grid at degree 20 (+0.04 %) make, each measured on the floppy capsule.
+#: Since 2026-12-25 (every wall DOF's data from the 2p grid;
 #: benchmarks/results/presets_orientation.md, docs/reproduction.md): references 2.3679 ±
 #: 0.004 (stiff, Aitken's Δ² of degrees 14–18) and 0.9428 ± 0.003 (Ca 0.2, degree 20);
-#: standard is worst for the floppy capsule turned (−1.01 %) → 1.55 %; draft for the
-#: stiff capsule at degree 10 (−2.94 %, turned −0.26 %) → 3.3 % (Ca 0.2 at degree 14:
-#: −0.71 % / −0.39 %; at 12, turned −5.34 %, which made it 14); fine (degree 18
-#: at half the step, not rerun) keeps 1.1 %: degree 18 is −0.32 % (Ca 0.2) at the
-#: presets' step, 0.84 % with the additions, and its orientation spread, between
-#: degree 16's 0.57 % and degree 20's 0.04 %, is unmeasured.  Shear: the largest
+#: standard is worst for the floppy capsule turned (−1.01 %) → 1.89 %; draft for the
+#: stiff capsule at degree 10 (−2.94 %, turned −0.26 %) → 3.68 % (Ca 0.2 at degree 14:
+#: −0.71 % / −0.39 %; at 12, turned −5.34 %, which made it 14); fine (degree 18 at
+#: step_tol 1e-4) for the floppy capsule (−0.45 %, turned +0.21 %) → 1.34 %, mostly the
+#: reference's own uncertainty and checks (0.88 % of it).  Shear: the largest
 #: |error| of the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16
 #: (benchmarks/results/presets.md).
 EXPECTED_ERROR = {
-    "device": {"draft": 0.033, "standard": 0.0155, "fine": 0.011},
+    "device": {"draft": 0.037, "standard": 0.019, "fine": 0.0135},
     "shear": {"draft": 0.00035, "standard": 0.00011, "fine": 0.00007},
 }
 

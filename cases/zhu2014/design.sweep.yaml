@@ -2,7 +2,7 @@
 # diffuser's angle change the separation of the paper's pair (Ca 0.05 vs 0.3) and of a
 # stiffness ratio of 1.5 (Ca 0.1 vs 0.15).  Released at h_ini = 0.3, where every Ca of the
 # pair reaches the outlet on the paper's device (docs/separability.md); draft preset (error
-# bound 3.3 % in outlet_dy, README "Accuracy presets").  36 points, one mesh per geometry;
+# bound 3.7 % in outlet_dy, README "Accuracy presets").  36 points, one mesh per geometry;
 # results and wall time in docs/design.md (`capsort report` on the sweep directory).
 # Radius 2.5 leaves gaps of 1.5 beside the obstacle in the duct of half-width 4: narrower
 # than a capsule's diameter.

@@ -2,7 +2,7 @@
 # capillary number x release offset; capsort.study.separability turns the table into the
 # release spreads over which two kinds of capsule exit apart, and the smallest Ca ratio the
 # device sorts (`capsort report` / `capsort plot` on the sweep directory).  At the draft
-# preset (error bound 3.3 % in outlet_dy, README "Accuracy presets"): 18 points, ~40 min (with
+# preset (error bound 3.7 % in outlet_dy, README "Accuracy presets"): 18 points, ~40 min (with
 # Ca 0.2 at degree 12, draft's until 2026-12-25; more at its 14 now) on
 # the embedded 2-worker cluster of a 2-core machine.  Ca = 0.3 is left out: released within
 # 0.05 of the mid-plane it does not reach the outlet (docs/reproduction.md), and at draft its
