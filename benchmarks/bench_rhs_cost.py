@@ -41,21 +41,22 @@ PARTS = ("single_layer", "global_free", "near_wall", "wall_data", "assembly", "s
          "evaluate")
 
 
-def snapshot_state(run: Path, t: float) -> dict:
-    """``{"t", "state"}`` of the run's snapshot nearest ``t`` (as a checkpoint gives them)."""
+def snapshot_state(run: Path, t: float, grid) -> dict:
+    """``{"t", "state"}`` of the run's snapshot nearest ``t`` (as a checkpoint gives them),
+    its shape coefficients on the problem's ``grid``."""
     from volume_flux import snapshot_states
 
     times = [float(s["t"]) for s in read_snapshots(run)]
     k = int(np.argmin(np.abs(np.asarray(times) - t)))
-    grid = setup(capsort.load_case(run / "case.yaml")).problem.grid
     return {"t": times[k], "state": snapshot_states(run, grid)[k]}
 
 
 def time_variants(run: Path, variants: dict, calls: int, snapshot: float | None = None) -> dict:
     """Per variant (name -> overrides): the median right-hand side and its parts (s)."""
-    state = read_checkpoint(run) if snapshot is None else snapshot_state(run, snapshot)
     problems = {name: setup(capsort.load_case(run / "case.yaml", sets)).problem
                 for name, sets in variants.items()}
+    state = (read_checkpoint(run) if snapshot is None
+             else snapshot_state(run, snapshot, next(iter(problems.values())).grid))
     rows = {name: [] for name in problems}
     for prob in problems.values():
         prob.rhs(0.0, state["state"])
