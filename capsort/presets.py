@@ -74,10 +74,10 @@ STEP_TOL = {"draft": 1e-3, "standard": 2e-4, "fine": 1e-4}
 #: standard is worst for the floppy capsule turned (−1.01 %) → 1.89 %; draft for the
 #: stiff capsule at degree 10 (−2.94 %, turned −0.26 %) → 3.68 % (Ca 0.2 at degree 14:
 #: −0.71 % / −0.39 %; at 12, turned −5.34 %, which made it 14); fine (degree 18 at
-#: step_tol 1e-4) for the floppy capsule (−0.45 %, turned +0.21 %) → 1.34 %, mostly the
-#: reference's own uncertainty and checks (0.88 % of it).  Shear: the largest
-#: |error| of the steady Taylor D over Ca 0.0375, 0.15 and 0.6 against degree 16
-#: (benchmarks/results/presets.md).
+#: step_tol 1e-4) for the floppy capsule (−0.45 %, turned +0.21 %; the stiff one −0.21 %
+#: / −0.06 %) → 1.34 %, mostly the reference's own uncertainty and checks (0.88 % of
+#: it).  Shear: the largest |error| of the steady Taylor D over Ca 0.0375, 0.15 and
+#: 0.6 against degree 16 (benchmarks/results/presets.md).
 EXPECTED_ERROR = {
     "device": {"draft": 0.037, "standard": 0.019, "fine": 0.0135},
     "shear": {"draft": 0.00035, "standard": 0.00011, "fine": 0.00007},
