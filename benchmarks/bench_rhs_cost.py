@@ -34,6 +34,7 @@ import capsort
 from capsort.geometry.files import write_text
 from capsort.io.checkpoint import read_checkpoint
 from capsort.io.output import read_snapshots
+from capsort.io.snapshots import snapshot_coefficients
 from capsort.scenes.bounded import setup
 from capsort.threads import use_threads
 
@@ -44,11 +45,9 @@ PARTS = ("single_layer", "global_free", "near_wall", "wall_data", "assembly", "s
 def snapshot_state(run: Path, t: float, grid) -> dict:
     """``{"t", "state"}`` of the run's snapshot nearest ``t`` (as a checkpoint gives them),
     its shape coefficients on the problem's ``grid``."""
-    from volume_flux import snapshot_states
-
-    times = [float(s["t"]) for s in read_snapshots(run)]
-    k = int(np.argmin(np.abs(np.asarray(times) - t)))
-    return {"t": times[k], "state": snapshot_states(run, grid)[k]}
+    snaps = read_snapshots(run)
+    k = int(np.argmin([abs(float(snap["t"]) - t) for snap in snaps]))
+    return {"t": float(snaps[k]["t"]), "state": snapshot_coefficients(snaps[k]["points"], grid)}
 
 
 def time_variants(run: Path, variants: dict, calls: int, snapshot: float | None = None) -> dict:
