@@ -19,3 +19,6 @@ capsule:
 numerics:
   preset: standard  # degree 16, mesh 1.6/0.5 (README "Accuracy presets")
   t_end: 60.0
+  # the near-wall images are not yet summed over the period (README, Known limitations):
+  # the plain split with the last-resort barrier
+  wall_images: false

@@ -85,6 +85,7 @@ def test_overrides_apply_and_validate():
         ("numerics: {degree: two}\n", "numerics.degree"),
         ("numerics: {ggem_alpha: -1}\n", "numerics.ggem_alpha"),
         ("scene: {z_periodic: true}\nnumerics: {ggem_alpha: 0}\n", "numerics.ggem_alpha"),
+        ("scene: {z_periodic: true}\n", "numerics.wall_images"),
         ("scene: [1, 2\n", "not valid YAML"),
     ],
 )

@@ -633,6 +633,34 @@ def test_z_periodic_images_make_the_field_translation_invariant():
     assert rms < 2e-2 and mx < 3e-2, (rms, mx)
 
 
+def test_z_periodic_split_does_not_depend_on_a_cutoff_beyond_the_period():
+    """The split is exact for any α, also when the cut-off spans several periods.
+
+    In the periodic channel above (period 3) a force's velocity with the edge
+    rule's α (cut-off 4/α ≈ 2.2) and with α = 0.3 (cut-off 13, four periods)
+    must agree to the discretisation error (the translation test above: 5.9e-3
+    rms): measured 5.3e-3 rms relative, 9.1e-3 max, within twice that.  With the
+    one period copy each way the code had before, the second missed the pairs
+    more than a period apart: 2.3e-2 rms, 2.6e-2 max (checked by reverting).
+    """
+    from capsort.geometry.box import mesh_box_model
+    from capsort.solvers.stokes import StokesOperator
+
+    groups = {"x-": "wall", "x+": "wall", "y-": "wall", "y+": "wall", "z-": None, "z+": None}
+    mesh = mesh_box_model((-2.0, -2.0, 0.0), (2.0, 2.0, 3.0), h=0.4, face_groups=groups,
+                          params={"builder": "test-periodic"}, z_periodic=True)
+    op = StokesOperator(mesh, method="minres", rtol=1e-8)
+    sharp = GGEMSolver(op, ggem.default_alpha(median_edge_length(mesh.points, mesh.tets)))
+    broad = GGEMSolver(op, 0.3)
+    assert broad.cutoff > 4.0 * 3.0
+    F = np.array([[0.3, 0.5, 1.0]])
+    y = np.array([[0.1, 0.0, 2.75]])
+    pts = _ball_points((0.0, 0.0, 1.5), 0.4, 1.5, n=100)
+    rms, mx = _rel_errors(broad.velocity(y, F, pts), sharp.velocity(y, F, pts))
+    print(f"periodic, cut-off beyond the period: rms {rms:.2e} max {mx:.2e}")
+    assert rms < 1e-2 and mx < 2e-2, (rms, mx)
+
+
 def test_warm_start_reuses_previous_solution(wall_box):
     """A repeated call starts MINRES from the last solution: (almost) no iterations."""
     op, h = wall_box

@@ -350,6 +350,15 @@ class Case(_Section):
         if self.numerics.ggem_alpha == 0 and s.z_periodic:
             raise ValueError("numerics.ggem_alpha: 0 (the free-space split) needs a mesh "
                              "without periodic faces (scene.z_periodic: true)")
+        if self.numerics.wall_images and s.z_periodic:
+            # the images' unscreened part (Oseen + Blake) reaches beyond the period
+            # copies the short range sums, so the field is not periodic: a force by a
+            # side wall near the seam broke translation invariance by 6 % rms (1.4 %
+            # without images), and a stiff capsule in the unconfined device's
+            # diffuser moved 0.22 U off its streamline (docs/reproduction.md, claim 8)
+            raise ValueError("numerics.wall_images: not yet on z-periodic meshes (their "
+                             "long-range part is not summed over the period); set "
+                             "numerics.wall_images: false for scene.z_periodic: true")
         return self
 
     def _check_release(self, c: Capsule, key: str) -> None:

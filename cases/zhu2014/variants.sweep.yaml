@@ -17,12 +17,13 @@ set:
 zip:
   - capsule.Ca: [0.05, 0.3]
   # The first variant is the baseline (the paper's device, a sphere), run by the same code
-  # and grid orientation as the others so that small effects compare.  xi = 2 reaches
-  # x = -4, one radius from the default release point (x = -5), so it is released at
-  # x = -7: 3 from its apex, as the baseline is.
+  # and grid orientation as the others so that small effects compare.  All are released at
+  # the default point (x = -9, 3 from the inlet; 5 before the apex of xi = 2).  The
+  # unconfined one has no near-wall images: they are not yet summed over the period
+  # (README, Known limitations), so it is the plain split with the barrier.
   - scene.obstacle.shape: [semicircle, none, semicircle, semicircle, semicircle, semicircle]
     scene.obstacle.stretch: [1.0, 1.0, 2.0, 0.6666666666666666, 1.0, 1.0]
-    capsule.x_ini: [null, null, -7.0, null, null, null]
     scene.z_periodic: [false, false, false, false, true, false]
+    numerics.wall_images: [true, true, true, true, false, true]
     capsule.aspect_ratio: [1.0, 1.0, 1.0, 1.0, 1.0, 0.8333333333333334]
 name: "{scene.obstacle.shape}_xi{stretch:.3g}_zper{z_periodic}_ar{aspect_ratio:.3g}_Ca{Ca:g}"

@@ -30,5 +30,7 @@ zip:
     scene.inlet_length: [8.0, 8.0, 10.0, 8.0, 8.0, 8.0]
     capsule.x_ini: [null, null, -7.0, null, null, null]
     scene.z_periodic: [false, false, false, false, true, false]
+    # (run before the near-wall images; they are not yet summed over the period)
+    numerics.wall_images: [true, true, true, true, false, true]
     capsule.shape: [sphere, sphere, sphere, sphere, sphere, oblate]
 name: "{scene.obstacle.shape}_xi{stretch:.3g}_zper{z_periodic}_{capsule.shape}_Ca{Ca:g}"

@@ -191,10 +191,14 @@ class GGEMSolver:
         return PointForces(sources, forces, planes)
 
     def _with_images(self, pf: PointForces) -> PointForces:
-        """Append the ±period copies of sources within reach of the periodic faces.
+        """Append the period copies of sources within reach of the periodic faces.
 
         Both the local sum and the smoothed force need them: a source near the top
-        face acts on targets (and elements) near the bottom one.  The walls of a
+        face acts on targets (and elements) near the bottom one.  A cut-off (plus
+        the smoothed force's reach) longer than the period needs copies several
+        periods away: ``α`` following the mesh falls to ~0.4 in the device's
+        diffuser, where the cut-off is ~7 against a period of 4 (with one copy
+        each way the short range there missed the pairs 4–7 apart).  The walls of a
         periodic mesh are invariant under the shift, so a copy keeps its planes.
         Identity on meshes that are not periodic.
         """
@@ -203,17 +207,24 @@ class GGEMSolver:
         s = self._wrap(pf.points)
         z0 = float(self.op.mesh.p[2].min())
         reach = self.cutoff + self.assembler.reach
-        lo = s[:, 2] - z0 < reach
-        hi = z0 + self._period - s[:, 2] < reach
-        up = s[lo] + [0.0, 0.0, self._period]
-        down = s[hi] - [0.0, 0.0, self._period]
+        period = self._period
+        n = len(s)
+        points, forces, picks = [s], [pf.forces], []
+        # the copy k periods up is within reach of the period's top face when its
+        # source is within reach − (k − 1) P of the bottom one (and down alike)
+        for k in range(1, int(np.ceil(reach / period)) + 1):
+            for sign, gap in ((1.0, s[:, 2] - z0), (-1.0, z0 + period - s[:, 2])):
+                near = np.flatnonzero(gap + (k - 1) * period < reach)
+                if near.size:
+                    points.append(s[near] + [0.0, 0.0, sign * k * period])
+                    forces.append(pf.forces[near])
+                    picks.append(near)
         planes = None
         if pf.planes is not None:
-            q, n = pf.planes, len(s)
-            parts = [q] + [q.of_sources(np.flatnonzero(mask), n) for mask in (lo, hi)]
-            planes = ImagePlanes.concatenate(parts, [n, int(lo.sum()), int(hi.sum())])
-        return PointForces(np.vstack([s, up, down]),
-                           np.vstack([pf.forces, pf.forces[lo], pf.forces[hi]]), planes)
+            q = pf.planes
+            planes = ImagePlanes.concatenate([q] + [q.of_sources(i, n) for i in picks],
+                                             [n] + [len(i) for i in picks])
+        return PointForces(np.vstack(points), np.vstack(forces), planes)
 
     # ------------------------------------------------------------- the verbs
     def split_forces(self, pf: PointForces) -> tuple[np.ndarray, np.ndarray]:
