@@ -161,7 +161,7 @@ def test_device_mesh_refines_the_obstacle_only_where_h_min_is_coarser():
     """``h_edge`` and ``h_obstacle`` ``auto`` (the default) ask the builder for 0.08 at the
     rear corners and 0.35 in the band only where ``h_min`` is coarser; ``null`` asks for
     neither; an explicit size at or above ``h_min`` is a case error naming the key."""
-    from capsort.io.case import mesh_request
+    from capsort.io.placement import mesh_request
 
     def local(*sets):
         params = mesh_request(load_case({"scene": {"kind": "device"}}, list(sets)).scene)[1]

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from capsort.api import save_case
-from capsort.io.case import load_case, mesh_request
+from capsort.io.case import load_case
 from capsort.io.figures import (
     area_tension_plot,
     outlet_dy_plot,
@@ -19,6 +19,7 @@ from capsort.io.figures import (
     trajectory_plot,
 )
 from capsort.io.output import RunFiles
+from capsort.io.placement import mesh_request
 from capsort.io.plots import plot_run, sweep_runs
 
 DEVICE = {"scene": {"kind": "device", "inlet_length": 8.0, "diffuser": {"length": 8.0}}}

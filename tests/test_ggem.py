@@ -661,6 +661,23 @@ def test_z_periodic_split_does_not_depend_on_a_cutoff_beyond_the_period():
     assert rms < 1e-2 and mx < 2e-2, (rms, mx)
 
 
+def test_wall_images_are_refused_on_a_periodic_mesh():
+    """The images' unscreened part is not summed over the period: not silently wrong."""
+    from capsort.geometry.box import mesh_box_model
+    from capsort.geometry.distance import BoundaryDistance, smooth_patches
+    from capsort.solvers.ggem.walls import WallImages
+    from capsort.solvers.stokes import StokesOperator
+
+    groups = {"x-": "wall", "x+": "wall", "y-": "wall", "y+": "wall", "z-": None, "z+": None}
+    mesh = mesh_box_model((-2.0, -2.0, 0.0), (2.0, 2.0, 3.0), h=0.4, face_groups=groups,
+                          params={"builder": "test-periodic"}, z_periodic=True)
+    op = StokesOperator(mesh, method="minres", rtol=1e-8)
+    images = WallImages([BoundaryDistance(mesh, "wall", triangles=t)
+                         for t in smooth_patches(mesh)], h_max=1.0)
+    with pytest.raises(ValueError, match="periodic"):
+        GGEMSolver(op, 1.0, images=images)
+
+
 def test_warm_start_reuses_previous_solution(wall_box):
     """A repeated call starts MINRES from the last solution: (almost) no iterations."""
     op, h = wall_box

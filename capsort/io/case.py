@@ -10,7 +10,8 @@ setting.  Units: lengths in capsule radii ``a``, times in ``a/U`` (shear:
 Errors are raised as :class:`CaseError`, whose message is one line naming the
 file and the key, e.g. ``case.yaml: capsule.Ca: must be > 0 (got -1)``; reading
 the YAML and formatting the errors is :mod:`capsort.io.case_input`, which the
-sweep files share.
+sweep files share; what a validated scene implies (release points, the outlet
+station, the mesh it asks for) is :mod:`capsort.io.placement`.
 """
 
 from __future__ import annotations
@@ -32,9 +33,7 @@ from .case_input import (  # noqa: F401  (CaseError, yaml_load: part of this mod
     read_yaml_file,
     yaml_load,
 )
-
-CAPSULE_RADIUS = 1.0  # lengths are in units of the capsule's equilibrium radius
-
+from .placement import CAPSULE_RADIUS, UNBOUNDED, bounding_radius, default_release_x, release_point
 
 # ------------------------------------------------------------------------- schema
 Positive = Annotated[float, Field(gt=0)]
@@ -171,14 +170,6 @@ class Train(_Section):
             raise ValueError(f"train.offsets: {len(self.offsets)} values for n = {self.n} "
                              "capsules")
         return self
-
-
-UNBOUNDED = ("shear", "free")  # scene kinds without a mesh
-
-
-def bounding_radius(c: Capsule) -> float:
-    """Radius of the sphere about its centre that holds a capsule's reference shape (a)."""
-    return 1.0 if c.shape == "sphere" else c.aspect_ratio ** (-1.0 / 3.0)
 
 
 class Numerics(_Section):
@@ -430,74 +421,3 @@ def load_case(source: str | Path | dict | Case, overrides=()) -> Case:
         return Case.model_validate(data)
     except ValidationError as err:
         raise CaseError(format_validation_error(err, name)) from None
-
-
-def release_point(scene: Scene, c: Capsule) -> tuple[float, float, float]:
-    """A capsule's initial centroid (``a``): its ``center``, else in unbounded scenes the
-    origin, in meshed ones ``(x_ini, h_ini, 0)`` (``x_ini`` default: :func:`default_release_x`)."""
-    if c.center is not None:
-        return tuple(float(v) for v in c.center)
-    if scene.kind in UNBOUNDED:
-        return (0.0, 0.0, 0.0)
-    x0 = default_release_x(scene) if c.x_ini is None else c.x_ini
-    return (float(x0), float(c.h_ini), 0.0)
-
-
-def default_release_x(scene: Scene) -> float:
-    """x of a capsule's release point when ``capsule.x_ini`` is unset (``a``).
-
-    Three radii downstream of the inlet: the device's at ``−inlet_length``, the
-    duct's (and a user mesh's) at ``−duct_length/2``.
-    """
-    if scene.kind == "device":
-        return -scene.inlet_length + 3.0
-    return -scene.duct_length / 2 + 3.0
-
-
-def default_outlet_station(scene: Scene) -> float:
-    """x of the station where ``outlet_dy`` is read (units of ``a``).
-
-    Default: one duct height upstream of the outlet plane of a device, where the
-    zero-traction outlet condition no longer disturbs the flow (it relaxes
-    within about one height, see ``tests/test_stokes.py``); the duct's outlet
-    station is at 3/4 of its length.
-    """
-    if scene.outlet_station is not None:
-        return scene.outlet_station
-    if scene.kind == "device":
-        return scene.diffuser.length - scene.duct_height
-    return scene.duct_length / 4
-
-
-def mesh_request(scene: Scene) -> tuple[str, dict]:
-    """The builder name and parameters of a scene's mesh (the cache key's content)."""
-    m = scene.mesh
-    if scene.kind == "device":
-        return "device", dict(
-            duct_width=scene.duct_width,
-            duct_height=scene.duct_height,
-            inlet_length=scene.inlet_length,
-            obstacle_shape=scene.obstacle.shape,
-            obstacle_radius=scene.obstacle.radius,
-            obstacle_stretch=scene.obstacle.stretch,
-            **({"obstacle_offset": scene.obstacle.offset} if scene.obstacle.offset else {}),
-            **({"edge_radius": scene.obstacle.edge_radius} if scene.obstacle.edge_radius else {}),
-            diffuser_angle_deg=scene.diffuser.angle_deg,
-            diffuser_length=scene.diffuser.length,
-            z_periodic=scene.z_periodic,
-            h_max=m.h_max,
-            h_min=m.h_min,
-            refine_halfwidth=m.refine_halfwidth,
-            **m.local_sizes(),
-        )
-    if scene.kind == "duct":
-        return "duct", dict(
-            width=scene.duct_width,
-            height=scene.duct_height,
-            length=scene.duct_length,
-            h=m.h_max,
-            h_min=m.h_min,
-            z_periodic=scene.z_periodic,
-            mirror_symmetric=m.mirror_symmetric,
-        )
-    raise CaseError(f"scene.kind: {scene.kind!r} has no built mesh")

@@ -18,7 +18,7 @@ from ..study.analysis import FINISHED
 from ..study.separability import CA_KEY, H_KEY, displacement_map
 from ..study.stages import nearest_snapshots, stage_stations, stage_values
 from ..study.trains import capsule_rows, read_sweep_runs, spacing_effects
-from .case import Case, CaseError, default_outlet_station, load_case, mesh_request
+from .case import Case, CaseError, load_case
 from .figures import (
     area_tension_figure,
     outlet_dy_figure,
@@ -31,6 +31,7 @@ from .figures import (
     trajectory_figure,
 )
 from .output import read_series, read_snapshots
+from .placement import default_outlet_station, mesh_request
 
 __all__ = ["plot_run"]
 

@@ -8,7 +8,7 @@ and user meshes); :mod:`.meshes` builds and caches meshes and operators.
 
 from __future__ import annotations
 
-from ..io.case import UNBOUNDED
+from ..io.placement import UNBOUNDED
 from ..presets import expected_error
 
 __all__ = ["setup"]

@@ -32,7 +32,8 @@ from capsort.solvers.single_layer import SingleLayer
 from ..capsule import CapsuleProblem, reference_shape
 from ..contact import ContactLimiter, WallRepulsion, barrier_range
 from ..handlers import Checkpoints, DegreeAdaptation, Handler, ProgressReport, Series, Snapshots
-from ..io.case import CaseError, default_outlet_station, release_point
+from ..io.case import CaseError
+from ..io.placement import default_outlet_station, release_point
 from ..membrane import Membrane
 from ..simulation import Simulation, TimeStepping
 from ..stiffness import MembraneStiffness, choose_time_scheme
@@ -54,7 +55,7 @@ STAGNATION_DISTANCE = 0.05  # centroid travel (a) below which it counts as stuck
 
 def release_center(case, c=None) -> np.ndarray:
     """Initial centroid of capsule section ``c`` (default ``case.capsule``): its
-    ``center`` or (inlet + 3, h_ini, 0) (:func:`capsort.io.case.release_point`)."""
+    ``center`` or (inlet + 3, h_ini, 0) (:func:`capsort.io.placement.release_point`)."""
     return np.asarray(release_point(case.scene, case.capsule if c is None else c))
 
 

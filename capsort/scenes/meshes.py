@@ -13,7 +13,8 @@ from collections import OrderedDict
 from capsort.geometry import builders
 from capsort.solvers.stokes import StokesOperator
 
-from ..io.case import Case, CaseError, mesh_request
+from ..io.case import Case, CaseError
+from ..io.placement import mesh_request
 
 
 def build_mesh(case: Case, cache_dir=None):

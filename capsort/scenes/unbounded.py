@@ -41,7 +41,7 @@ from capsort.solvers.surface_flow import FreeSpaceFlow
 
 from ..capsule import CapsuleProblem, reference_shape
 from ..handlers import Checkpoints, Handler, ProgressReport, Series, Snapshots
-from ..io.case import release_point
+from ..io.placement import release_point
 from ..membrane import Membrane
 from ..simulation import Simulation, TimeStepping
 from ..stiffness import MembraneStiffness, choose_time_scheme

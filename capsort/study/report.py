@@ -22,8 +22,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from capsort.io.case import UNBOUNDED, load_case
+from capsort.io.case import load_case
 from capsort.io.output import read_series
+from capsort.io.placement import UNBOUNDED
 
 from .analysis import FINISHED, read_table
 from .separability import (

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from capsort.io.case import load_case, release_point
+from capsort.io.case import load_case
+from capsort.io.placement import release_point
 
 from .analysis import FINISHED
 

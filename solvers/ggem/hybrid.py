@@ -147,6 +147,13 @@ class GGEMSolver:
         if self.free_space and getattr(op, "periodic", False):
             raise ValueError("alpha = 0 (the free-space split) needs a mesh without periodic "
                              "faces: the FE would carry a lattice sum of Oseen tensors")
+        if images is not None and getattr(op, "periodic", False):
+            # the images' unscreened part (Oseen + Blake, 1/r²) reaches past the period
+            # copies of the short range, so the field would not be periodic (6 % rms off
+            # translation invariance by a side wall near the seam; README, Known
+            # limitations)
+            raise ValueError("wall images need a mesh without periodic faces: their "
+                             "long-range part is not summed over the period")
         self.assembler = None if self.free_space else SmoothedForceAssembler(
             op.mesh, op.basis_u.element_dofs, op.n_u, self.alpha, self.cutoff)
         # Dirichlet DOFs share points (three components per node): evaluate u_l once
@@ -198,9 +205,9 @@ class GGEMSolver:
         the smoothed force's reach) longer than the period needs copies several
         periods away: ``α`` following the mesh falls to ~0.4 in the device's
         diffuser, where the cut-off is ~7 against a period of 4 (with one copy
-        each way the short range there missed the pairs 4–7 apart).  The walls of a
-        periodic mesh are invariant under the shift, so a copy keeps its planes.
-        Identity on meshes that are not periodic.
+        each way the short range there missed the pairs 4–7 apart).  A periodic
+        solver has no wall images, so the copies carry no planes.  Identity on
+        meshes that are not periodic.
         """
         if not (self.op is not None and self._periodic):
             return pf
@@ -208,23 +215,15 @@ class GGEMSolver:
         z0 = float(self.op.mesh.p[2].min())
         reach = self.cutoff + self.assembler.reach
         period = self._period
-        n = len(s)
-        points, forces, picks = [s], [pf.forces], []
+        points, forces = [s], [pf.forces]
         # the copy k periods up is within reach of the period's top face when its
         # source is within reach − (k − 1) P of the bottom one (and down alike)
         for k in range(1, int(np.ceil(reach / period)) + 1):
             for sign, gap in ((1.0, s[:, 2] - z0), (-1.0, z0 + period - s[:, 2])):
-                near = np.flatnonzero(gap + (k - 1) * period < reach)
-                if near.size:
-                    points.append(s[near] + [0.0, 0.0, sign * k * period])
-                    forces.append(pf.forces[near])
-                    picks.append(near)
-        planes = None
-        if pf.planes is not None:
-            q = pf.planes
-            planes = ImagePlanes.concatenate([q] + [q.of_sources(i, n) for i in picks],
-                                             [n] + [len(i) for i in picks])
-        return PointForces(np.vstack(points), np.vstack(forces), planes)
+                near = gap + (k - 1) * period < reach
+                points.append(s[near] + [0.0, 0.0, sign * k * period])
+                forces.append(pf.forces[near])
+        return PointForces(np.vstack(points), np.vstack(forces), None)
 
     # ------------------------------------------------------------- the verbs
     def split_forces(self, pf: PointForces) -> tuple[np.ndarray, np.ndarray]:

@@ -20,8 +20,9 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from capsort.io.case import Case, load_case, mesh_request
+from capsort.io.case import Case, load_case
 from capsort.io.case_input import CaseError, format_validation_error, read_yaml_file, yaml_load
+from capsort.io.placement import mesh_request
 
 
 # ------------------------------------------------------------------------ schema
